@@ -1,0 +1,1 @@
+"""Geometry -> gmsh -> scikit-fem meshes with region tags. No physics."""

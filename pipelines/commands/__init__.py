@@ -1,0 +1,1 @@
+"""Sub-commands of the ``magran`` CLI, one module each (discovered by :mod:`pipelines.cli`)."""
