@@ -97,6 +97,11 @@ class ChainStiffness:
         bad = sorted(set(overrides) - allowed)
         if bad:
             raise ValueError(f"stiffness override {bad[0]!r} is unknown; allowed: {', '.join(sorted(allowed))}")
+        for name, v in (("F0", F0), ("radius", radius)):
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} = {v!r} is not allowed; must be > 0 and finite")
+        if F is not None and not (np.isfinite(F) and F >= 0):
+            raise ValueError(f"F = {F!r} N is not allowed; the bead-substrate load must be >= 0 (0 or absent: free chain)")
         vals = dict(
             K_N=float(hm.normal_stiffness(F0, radius, E, nu, radius)),
             K_S=float(hm.shear_stiffness(F0, radius, E, nu, radius)),
