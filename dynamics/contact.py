@@ -17,7 +17,7 @@ Mindlin (1949), no-slip tangential stiffness: K_S = 8 G* a with 1/G* = (2 - nu1)
 Lubkin (1951) / Johnson §7.4, no-slip torsional stiffness of a circular contact:
 K_T = 16 a^3 / (3 (1/G1 + 1/G2)); for identical spheres K_T = R (1 - nu) F.
 The thesis' eqs. (1.8)-(1.10) give twice Lubkin's value (SPEC §8); ``torsion="thesis"`` selects
-that convention for reproductions, the default ``"lubkin"`` is the physics.
+its printed formula for reproductions, the default ``"lubkin"`` is the physics.
 """
 from __future__ import annotations
 
@@ -126,16 +126,26 @@ def torsion_stiffness(F, R1, E1, nu1, R2=np.inf, E2=None, nu2=None, *, law: str 
     """No-slip torsional stiffness of the contact, N m/rad.
 
     ``law="lubkin"`` (default): K_T = 16 a^3 / (3 (1/G1 + 1/G2)) (Lubkin 1951; Johnson §7.4).
-    ``law="thesis"``: twice that, the convention of the thesis' eqs. (1.8)-(1.10) (SPEC §8),
-    kept only to reproduce its figures (it only moves the low pure-torsion branch).
+    ``law="thesis"``: the thesis' printed eq. (1.10) with R -> R*,
+    K_T = 4 R* F (G'/E*) (2 - nu1)(2 - nu2) / ((2 - nu1) + (2 - nu2)),
+    1/G' = (2 - nu1)/(4 G1) + (2 - nu2)/(4 G2); it equals twice Lubkin for identical materials
+    (so (1.8), (1.9): K_T = 2 R (1 - nu) F0 for two equal beads) and differs from 2 x Lubkin by
+    < 1 % for steel on NdFeB (SPEC §8). Kept only to reproduce the thesis' figures (it only
+    moves the low pure-torsion branch).
     """
     if law not in TORSION_LAWS:
         raise ValueError(f"torsion law = {law!r} is unknown; allowed: {', '.join(TORSION_LAWS)}")
     E2 = E1 if E2 is None else E2
     nu2 = nu1 if nu2 is None else nu2
+    G1, G2 = shear_modulus(E1, nu1), shear_modulus(E2, nu2)
+    if law == "thesis":
+        nu1, nu2 = np.asarray(nu1, dtype=float), np.asarray(nu2, dtype=float)
+        Gp = 1.0 / ((2.0 - nu1) / (4.0 * G1) + (2.0 - nu2) / (4.0 * G2))
+        Es = effective_modulus(E1, nu1, E2, nu2)
+        F = _positive("F", F)
+        return 4.0 * effective_radius(R1, R2) * F * (Gp / Es) * (2.0 - nu1) * (2.0 - nu2) / ((2.0 - nu1) + (2.0 - nu2))
     a = contact_radius(F, R1, E1, nu1, R2, E2, nu2)
-    kt = 16.0 * a**3 / (3.0 * (1.0 / shear_modulus(E1, nu1) + 1.0 / shear_modulus(E2, nu2)))
-    return 2.0 * kt if law == "thesis" else kt
+    return 16.0 * a**3 / (3.0 * (1.0 / G1 + 1.0 / G2))
 
 
 def rough_shear_stiffness(F, roughness):
