@@ -1,0 +1,230 @@
+"""Matplotlib figures of the wave analyses (each function returns the Figure; nothing is shown)."""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["plot_space_time", "plot_dispersion_map", "plot_harmonics", "plot_group_velocity",
+           "plot_spectrum", "plot_spectrogram", "plot_complex_k", "polarisation_colours", "save_figure"]
+
+#: RGB for the three components of a plane (sagittal: ux, uy, R phiz; horizontal: uz, R phix, R phiy)
+_COMPONENT_RGB = np.array([[0.85, 0.10, 0.10], [0.10, 0.45, 0.90], [0.10, 0.65, 0.20]])
+
+
+def _mpl():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path) -> None:
+    """Write a figure (PNG by extension) through a temporary name, then close it."""
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    tmp = p.with_name(p.stem + ".part" + p.suffix)
+    fig.savefig(tmp, dpi=130, bbox_inches="tight")
+    os.replace(tmp, p)
+    _mpl().close(fig)
+
+
+def polarisation_colours(fractions: np.ndarray) -> np.ndarray:
+    """Mix red/blue/green by the polarisation fractions (..., 3) -> RGB (..., 3)."""
+    fr = np.clip(np.nan_to_num(np.asarray(fractions, dtype=float)), 0, None)
+    s = fr.sum(axis=-1, keepdims=True)
+    fr = np.where(s > 0, fr / np.where(s > 0, s, 1), 1 / 3)
+    return np.clip(fr @ _COMPONENT_RGB, 0, 1)
+
+
+def plot_space_time(fld, *, title: str | None = None, ax=None, t_unit: float = 1e-3):
+    """Bead index versus time map of the field (thesis Fig. 3.2 style)."""
+    plt = _mpl()
+    fig = ax.figure if ax is not None else plt.figure(figsize=(7, 4))
+    ax = ax or fig.add_subplot(111)
+    v = fld.values
+    lim = np.max(np.abs(v)) or 1.0
+    im = ax.imshow(v.T, aspect="auto", origin="lower", cmap="RdBu_r", vmin=-lim, vmax=lim,
+                   extent=[fld.time_s[0] / t_unit, fld.time_s[-1] / t_unit, fld.sites[0] - 0.5, fld.sites[-1] + 0.5],
+                   interpolation="nearest")
+    ax.set_xlabel("time (ms)" if t_unit == 1e-3 else f"time (x{t_unit:g} s)")
+    ax.set_ylabel("bead index")
+    fig.colorbar(im, ax=ax, label=f"{fld.quantity} ({fld.unit})" if fld.unit else fld.quantity)
+    ax.set_title(title or f"space-time map: {fld.quantity}")
+    return fig
+
+
+def plot_dispersion_map(dmap, *, branches=None, f_max_hz: float | None = None, db_range: float = 40.0,
+                        title: str | None = None, ax=None, k_normalised: bool = True, label_components=None):
+    """2D-FFT map in dB with analytic branches on top, coloured by polarisation.
+
+    Parameters
+    ----------
+    dmap : DispersionMap
+    branches : list of (k_rad_m (n_k,), f_hz (n_k, n_branch), polarisation (n_k, n_branch, 3) or None)
+        Analytic curves for k in [0, pi/a]; drawn for +k and -k (forward and backward).
+        Several entries (e.g. F0 - spread, F0, F0 + spread) are drawn with decreasing line width.
+    label_components : sequence of 3 str
+        Legend names of the colour channels (default ux, uy, R phiz).
+    """
+    plt = _mpl()
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+
+    fig = ax.figure if ax is not None else plt.figure(figsize=(7.5, 5))
+    ax = ax or fig.add_subplot(111)
+    a = dmap.spacing_m
+    kscale = a / np.pi if k_normalised else 1.0
+    f = dmap.frequency_hz
+    fm = f <= (f_max_hz if f_max_hz is not None else f[-1])
+    amp = dmap.amplitude[fm]
+    db = 20 * np.log10(np.maximum(amp, np.finfo(float).tiny) / amp.max())
+    im = ax.pcolormesh(dmap.wavenumber_rad_m * kscale, f[fm] / 1e3, db, shading="auto", cmap="magma",
+                       vmin=-db_range, vmax=0, rasterized=True)
+    fig.colorbar(im, ax=ax, label="|U(f, k)| (dB re max)")
+    handles = []
+    if branches:
+        for bi, br in enumerate(branches):
+            kk, ff, pol = br[0], np.asarray(br[1]), (br[2] if len(br) > 2 else None)
+            ff = ff.reshape(len(kk), -1)
+            lw = 2.0 if len(branches) == 1 else (1.0 + 1.2 * (bi == len(branches) // 2))
+            ls = "-" if (len(branches) == 1 or bi == len(branches) // 2) else "--"
+            for j in range(ff.shape[1]):
+                for sgn in (1, -1):
+                    pts = np.column_stack([sgn * np.asarray(kk) * kscale, ff[:, j] / 1e3])
+                    segs = np.stack([pts[:-1], pts[1:]], axis=1)
+                    if pol is not None:
+                        c = polarisation_colours(0.5 * (np.asarray(pol)[:-1, j] + np.asarray(pol)[1:, j]))
+                    else:
+                        c = "w"
+                    ax.add_collection(LineCollection(segs, colors=c, linewidths=lw, linestyles=ls, alpha=0.9))
+        names = label_components or ("$u_x$", "$u_y$", r"$R\phi_z$")
+        handles = [Line2D([], [], color=_COMPONENT_RGB[i], lw=2, label=f"analytic, {names[i]}") for i in range(3)]
+        ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.7)
+    ax.set_xlim(dmap.wavenumber_rad_m[0] * kscale, -dmap.wavenumber_rad_m[0] * kscale)
+    ax.set_ylim(0, f[fm][-1] / 1e3)
+    ax.set_xlabel(r"wavenumber $k a/\pi$ (>0 forward, <0 backward)" if k_normalised else "k (rad/m)")
+    ax.set_ylabel("frequency (kHz)")
+    ax.set_title(title or "2D-FFT dispersion map")
+    return fig
+
+
+def plot_harmonics(res, *, predicted_sites=None, measured_minima=None, title: str | None = None, ax=None,
+                   normalise: bool = True):
+    """Fundamental / 2nd / 3rd harmonic amplitude per bead (thesis Fig. 3.14), predicted nodes dashed."""
+    plt = _mpl()
+    fig = ax.figure if ax is not None else plt.figure(figsize=(7.5, 4))
+    ax = ax or fig.add_subplot(111)
+    amp = res.normalised() if normalise else res.amplitude
+    marks = ["o", "s", "^", "v", "d"]
+    colours = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:brown"]
+    for j, h in enumerate(res.harmonic_orders):
+        name = "fundamental" if h == 1 else f"harmonic {h}"
+        ax.plot(res.sites, amp[:, j], marks[j % 5] + "-", ms=3, lw=0.8, color=colours[j % 5],
+                label=f"{name} ({h * res.drive_hz / 1e3:g} kHz)")
+    bad = ~res.reflection_free
+    if bad.any():
+        s = res.sites[bad]
+        ax.axvspan(s.min() - 0.5, s.max() + 0.5, color="0.85", zorder=0, label="reflections in window")
+    if predicted_sites is not None and len(predicted_sites):
+        for i, n in enumerate(predicted_sites):
+            ax.axvline(n, color="green", ls="--", lw=1, label="predicted H2 nodes $2l\\pi/\\Delta k$" if i == 0 else None)
+    if measured_minima:
+        a2 = amp[:, list(res.harmonic_orders).index(2)] if 2 in res.harmonic_orders else None
+        if a2 is not None:
+            idx = [int(np.flatnonzero(res.sites == s)[0]) for s in measured_minima]
+            ax.plot(res.sites[idx], a2[idx], "kx", ms=8, mew=2, label="measured H2 minima")
+    ax.set_xlabel("bead index")
+    ax.set_ylabel("amplitude / max fundamental" if normalise else "amplitude")
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(title or f"harmonics of a {res.drive_hz / 1e3:g} kHz drive")
+    return fig
+
+
+def plot_group_velocity(carriers_hz, measured_m_s, *, analytic=None, errors=None, title: str | None = None, ax=None):
+    """Measured envelope speeds (markers) against analytic |v_g(f)| curves.
+
+    analytic : list of (f_hz (n,), v_m_s (n,) or (n, n_branch), label)
+    """
+    plt = _mpl()
+    fig = ax.figure if ax is not None else plt.figure(figsize=(6.5, 4))
+    ax = ax or fig.add_subplot(111)
+    for f, v, lab in (analytic or []):
+        v = np.abs(np.asarray(v))
+        ax.plot(np.asarray(f) / 1e3, v, "-", lw=1.5, label=lab)
+    ax.errorbar(np.asarray(carriers_hz) / 1e3, measured_m_s, yerr=errors, fmt="ko", ms=5, capsize=3,
+                label="Hilbert-envelope time of flight")
+    ax.set_xlabel("carrier frequency (kHz)")
+    ax.set_ylabel("group velocity |v_g| (m/s)")
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=8)
+    ax.set_title(title or "group velocity")
+    return fig
+
+
+def plot_spectrum(spec, *, title: str | None = None, ax=None, db: bool = True, f_max_hz: float | None = None,
+                  marks_hz=None):
+    """Amplitude spectrum of one bead (dB re its maximum by default)."""
+    plt = _mpl()
+    fig = ax.figure if ax is not None else plt.figure(figsize=(6.5, 3.8))
+    ax = ax or fig.add_subplot(111)
+    m = spec.frequency_hz <= (f_max_hz or spec.frequency_hz[-1])
+    y = spec.amplitude_db() if db else spec.amplitude
+    ax.plot(spec.frequency_hz[m] / 1e3, y[m], lw=1)
+    for fm in (marks_hz or []):
+        ax.axvline(fm / 1e3, color="0.6", ls=":", lw=1)
+    ax.set_xlabel("frequency (kHz)")
+    ax.set_ylabel("amplitude (dB re max)" if db else "amplitude")
+    if db:
+        ax.set_ylim(max(np.nanmin(y[m]), -100), 5)
+    ax.set_title(title or f"spectrum at bead {spec.site}")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def plot_spectrogram(sg, *, title: str | None = None, ax=None, f_max_hz: float | None = None, db_range: float = 60):
+    """Spectrogram in dB re its maximum (thesis Fig. 3.21)."""
+    plt = _mpl()
+    fig = ax.figure if ax is not None else plt.figure(figsize=(6.5, 3.8))
+    ax = ax or fig.add_subplot(111)
+    m = sg.frequency_hz <= (f_max_hz or sg.frequency_hz[-1])
+    a = sg.amplitude[m]
+    db = 20 * np.log10(np.maximum(a, np.finfo(float).tiny) / a.max())
+    im = ax.pcolormesh(sg.time_s * 1e3, sg.frequency_hz[m] / 1e3, db, shading="auto", cmap="viridis",
+                       vmin=-db_range, vmax=0, rasterized=True)
+    fig.colorbar(im, ax=ax, label="amplitude (dB re max)")
+    ax.set_xlabel("time (ms)")
+    ax.set_ylabel("frequency (kHz)")
+    ax.set_title(title or f"spectrogram at bead {sg.site}")
+    return fig
+
+
+def plot_complex_k(ck, *, spacing_m: float, reference=None, title: str | None = None):
+    """Re k a / pi and attenuation per site (Np) of the forward wave against a reference curve.
+
+    reference : (f_hz (n,), kappa_rad_m complex (n,), label)
+    """
+    plt = _mpl()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    f = ck.frequency_hz / 1e3
+    kf = ck.forward_rad_m
+    a1.plot(f, np.abs(np.real(kf)) * spacing_m / np.pi, "ko", ms=4, label="matrix pencil")
+    a2.plot(f, -np.imag(kf) * spacing_m, "ko", ms=4, label="matrix pencil")
+    if reference is not None:
+        fr, kr, lab = reference
+        a1.plot(np.asarray(fr) / 1e3, np.abs(np.real(kr)) * spacing_m / np.pi, "r-", lw=1.2, label=lab)
+        a2.plot(np.asarray(fr) / 1e3, -np.imag(kr) * spacing_m, "r-", lw=1.2, label=lab)
+    a1.set_xlabel("frequency (kHz)")
+    a1.set_ylabel(r"Re $k\,a/\pi$")
+    a2.set_xlabel("frequency (kHz)")
+    a2.set_ylabel(r"attenuation $-\mathrm{Im}\,k\,a$ (Np per bead)")
+    a2.set_yscale("log")
+    for ax in (a1, a2):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title or "complex wavenumber of the forward wave")
+    fig.tight_layout()
+    return fig
