@@ -1,0 +1,493 @@
+"""Compiled (numba) inner loops of the time-domain engine.
+
+Private module: :mod:`dynamics.timedomain` and :mod:`dynamics.drives` are the public faces.
+Everything here works on plain arrays so that one compiled specialisation serves every network,
+DOF subset and model (``cache=True``: compiled once per machine, then loaded from disk).
+
+Equations of motion (reduced DOF vector q, n entries; diagonal mass m)
+----------------------------------------------------------------------
+    m q'' = - K q - G^T F(G q) + b u_act(t) - m gamma q'
+
+* ``K`` (CSR, n x n): every linear spring (all springs for the linear model; shear, torsion,
+  the actuator coupling and normal springs without a Hertz law for the nonlinear models).
+* ``G`` (CSR, nc x n): row c gives the compression increment of nonlinear contact c,
+  xi_c = n_c . (u_i - u_j), so the overlap is delta_c = delta0_c + xi_c.
+* ``F`` per contact: Hertz ``A [delta0 + xi]_+^(3/2) - F0`` (kind 1, contact opening) or the
+  weakly nonlinear expansion ``k2 xi + k3 xi^2 + k4 xi^3`` (kind 2). The constant ``-F0`` is
+  the static external load (magnets) that makes q = 0 an equilibrium; when a contact opens the
+  bead still feels that load, while the contact itself carries no tension.
+* ``b`` (sparse, on the driver bead only): force per metre of actuator displacement.
+* ``gamma`` = 1/tau per DOF (on-site viscous damping, thesis (2.39), (2.42), (3.7)).
+
+Energy bookkeeping (for stability and honesty checks)
+-----------------------------------------------------
+E = 1/2 q'^T m q' + 1/2 q^T K q + sum_c V_c(xi_c), with V_c' = F_c, V_c(0) = 0. Then
+dE/dt = u_act (b . q') - sum m gamma q'^2, so E - W + D is constant, where W (actuator work)
+and D (dissipated energy) are integrated with the trapezoidal rule along the run.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# ---------------------------------------------------------------------------------------------
+# Drives (actuator displacement u_act(t), m). Codes and parameter layouts are fixed here and
+# documented in dynamics.drives, which builds them.
+# ---------------------------------------------------------------------------------------------
+DRIVE_NONE = 0
+DRIVE_HAVERSINE = 1  # params: A, t0, f
+DRIVE_GAUSSIAN = 2  # params: A, t0, f, sigma, half_width (centre at t0 + half_width)
+DRIVE_RAMPED_SINE = 3  # params: A, t0, f, ramp, stop (inf: never stops)
+DRIVE_SWEEP_LINEAR = 4  # params: A, t0, f1, f2, T, taper
+DRIVE_SWEEP_LOG = 5  # params: A, t0, f1, f2, T, taper
+DRIVE_TABLE = 6  # params: A (scale), t0; table_t, table_u (linear interpolation, ends held)
+
+
+@njit(cache=True)
+def _taper(s, T, taper):
+    """Raised-cosine taper weight at time s in [0, T] with ramps of length ``taper``."""
+    if taper <= 0.0:
+        return 1.0
+    if s < taper:
+        return 0.5 - 0.5 * math.cos(math.pi * s / taper)
+    if s > T - taper:
+        return 0.5 - 0.5 * math.cos(math.pi * (T - s) / taper)
+    return 1.0
+
+
+@njit(cache=True)
+def drive_value(code, p, table_t, table_u, t):
+    """Actuator displacement (m) of drive ``code`` with parameters ``p`` at time ``t`` (s)."""
+    if code == DRIVE_NONE:
+        return 0.0
+    A = p[0]
+    s = t - p[1]
+    if code == DRIVE_TABLE:
+        nt = table_t.shape[0]
+        if s <= table_t[0]:
+            return A * table_u[0]
+        if s >= table_t[nt - 1]:
+            return A * table_u[nt - 1]
+        lo, hi = 0, nt - 1
+        while hi - lo > 1:
+            mid = (lo + hi) >> 1
+            if table_t[mid] <= s:
+                lo = mid
+            else:
+                hi = mid
+        w = (s - table_t[lo]) / (table_t[hi] - table_t[lo])
+        return A * ((1.0 - w) * table_u[lo] + w * table_u[hi])
+    if s < 0.0:
+        return 0.0
+    if code == DRIVE_HAVERSINE:
+        f = p[2]
+        if s > 1.0 / f:
+            return 0.0
+        x = math.sin(math.pi * f * s)
+        return A * x * x
+    if code == DRIVE_GAUSSIAN:
+        f, sig, hw = p[2], p[3], p[4]
+        x = s - hw
+        if x < -hw or x > hw:
+            return 0.0
+        return A * math.exp(-0.5 * (x / sig) ** 2) * math.sin(2.0 * math.pi * f * x)
+    if code == DRIVE_RAMPED_SINE:
+        f, ramp, stop = p[2], p[3], p[4]
+        if s > stop:
+            return 0.0
+        w = 1.0 if (ramp <= 0.0 or s >= ramp) else s / ramp
+        return A * w * math.sin(2.0 * math.pi * f * s)
+    if code == DRIVE_SWEEP_LINEAR or code == DRIVE_SWEEP_LOG:
+        f1, f2, T, taper = p[2], p[3], p[4], p[5]
+        if s > T:
+            return 0.0
+        if code == DRIVE_SWEEP_LINEAR:
+            phase = 2.0 * math.pi * (f1 * s + 0.5 * (f2 - f1) * s * s / T)
+        else:
+            r = math.log(f2 / f1)
+            phase = 2.0 * math.pi * f1 * T / r * (math.exp(r * s / T) - 1.0)
+        return A * _taper(s, T, taper) * math.sin(phase)
+    return 0.0
+
+
+@njit(cache=True)
+def drive_values(code, p, table_t, table_u, t):
+    """Vectorised :func:`drive_value` over an array of times."""
+    out = np.empty(t.shape[0])
+    for k in range(t.shape[0]):
+        out[k] = drive_value(code, p, table_t, table_u, t[k])
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Forces and energy
+# ---------------------------------------------------------------------------------------------
+NL_NONE = 0
+NL_HERTZ = 1
+NL_FPU = 2
+
+
+@njit(cache=True)
+def _contact_force(kind, xi, A, d0, F0, k2, k3, k4):
+    """Force increment F(xi) (N) of one nonlinear contact (compression xi > 0)."""
+    if kind == NL_HERTZ:
+        d = d0 + xi
+        if d <= 0.0:
+            return -F0
+        return A * d * math.sqrt(d) - F0
+    return xi * (k2 + xi * (k3 + xi * k4))
+
+
+@njit(cache=True)
+def _contact_energy(kind, xi, A, d0, F0, k2, k3, k4):
+    """Potential V(xi) (J) of one nonlinear contact, V(0) = 0, V' = F."""
+    if kind == NL_HERTZ:
+        d = d0 + xi
+        dp = d if d > 0.0 else 0.0
+        return 0.4 * A * (dp * dp * math.sqrt(dp) - d0 * d0 * math.sqrt(d0)) - F0 * xi
+    return xi * xi * (0.5 * k2 + xi * (k3 / 3.0 + 0.25 * k4 * xi))
+
+
+@njit(cache=True)
+def accelerations(q, u_act, out, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val,
+                  nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val):
+    """out = m^-1 (-K q - G^T F(G q) + b u_act): conservative accelerations (no damping)."""
+    n = q.shape[0]
+    for r in range(n):
+        s = 0.0
+        for k in range(K_ptr[r], K_ptr[r + 1]):
+            s -= K_val[k] * q[K_idx[k]]
+        out[r] = s
+    nc = G_ptr.shape[0] - 1
+    for c in range(nc):
+        xi = 0.0
+        for k in range(G_ptr[c], G_ptr[c + 1]):
+            xi += G_val[k] * q[G_idx[k]]
+        F = _contact_force(nl_kind[c], xi, cA[c], cd0[c], cF0[c], ck2[c], ck3[c], ck4[c])
+        for k in range(G_ptr[c], G_ptr[c + 1]):
+            out[G_idx[k]] -= G_val[k] * F
+    for k in range(b_idx.shape[0]):
+        out[b_idx[k]] += b_val[k] * u_act
+    for r in range(n):
+        out[r] *= minv[r]
+
+
+@njit(cache=True)
+def energy(q, v, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4):
+    """Mechanical energy E = kinetic + linear springs + nonlinear contacts (J)."""
+    n = q.shape[0]
+    e = 0.0
+    for r in range(n):
+        s = 0.0
+        for k in range(K_ptr[r], K_ptr[r + 1]):
+            s += K_val[k] * q[K_idx[k]]
+        e += 0.5 * q[r] * s + 0.5 * v[r] * v[r] / minv[r]
+    nc = G_ptr.shape[0] - 1
+    for c in range(nc):
+        xi = 0.0
+        for k in range(G_ptr[c], G_ptr[c + 1]):
+            xi += G_val[k] * q[G_idx[k]]
+        e += _contact_energy(nl_kind[c], xi, cA[c], cd0[c], cF0[c], ck2[c], ck3[c], ck4[c])
+    return e
+
+
+@njit(cache=True)
+def _powers(v, u_act, minv, gamma, b_idx, b_val):
+    """(actuator power u_act b.v, dissipated power sum m gamma v^2), W."""
+    pin = 0.0
+    for k in range(b_idx.shape[0]):
+        pin += b_val[k] * v[b_idx[k]]
+    pd = 0.0
+    for r in range(v.shape[0]):
+        if gamma[r] != 0.0:
+            pd += gamma[r] * v[r] * v[r] / minv[r]
+    return u_act * pin, pd
+
+
+# status codes returned by the integrators
+OK = 0
+NOT_FINITE = 1
+ENERGY_GROWTH = 2
+
+
+@njit(cache=True)
+def _check(e, w, d, e0, scale, tol):
+    if not (math.isfinite(e) and math.isfinite(w) and math.isfinite(d)):
+        return NOT_FINITE
+    resid = abs(e - w + d - e0)
+    big = max(scale, abs(e), abs(w), abs(d))
+    if resid > tol * big and resid > 1e-300:
+        return ENERGY_GROWTH
+    return OK
+
+
+@njit(cache=True)
+def verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_rec, e_rec,
+           minv, gamma, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4,
+           b_idx, b_val, dcode, dpar, dtt, dtu, energy_scale, energy_tol):
+    """Velocity Verlet (kick-drift-kick) with the damping half-kick taken implicitly.
+
+    v_(n+1/2) = v_n + dt/2 (a(q_n) - gamma v_n);  q_(n+1) = q_n + dt v_(n+1/2);
+    v_(n+1) = (v_(n+1/2) + dt/2 a(q_(n+1))) / (1 + gamma dt/2).
+    Second order, symplectic without damping (stable for omega_max dt < 2), and the damping
+    half-step is unconditionally stable. ``q``, ``v`` are advanced in place.
+
+    Returns (status, steps done, energy residual max, E - W + D at the end).
+    Records q[rec_idx], v[rec_idx] and (E, W, D, u_act) every ``rec_every`` steps (row 0 = t0).
+    """
+    n = q.shape[0]
+    a = np.empty(n)
+    u = drive_value(dcode, dpar, dtt, dtu, t0)
+    accelerations(q, u, a, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val)
+    e0 = energy(q, v, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4)
+    W = 0.0
+    D = 0.0
+    pin, pd = _powers(v, u, minv, gamma, b_idx, b_val)
+    for k in range(rec_idx.shape[0]):
+        q_rec[0, k] = q[rec_idx[k]]
+        v_rec[0, k] = v[rec_idx[k]]
+    e_rec[0, 0], e_rec[0, 1], e_rec[0, 2], e_rec[0, 3] = e0, 0.0, 0.0, u
+    scale = max(energy_scale, abs(e0))
+    hdt = 0.5 * dt
+    for step in range(1, nsteps + 1):
+        for r in range(n):
+            v[r] += hdt * (a[r] - gamma[r] * v[r])
+            q[r] += dt * v[r]
+        t = t0 + step * dt
+        u = drive_value(dcode, dpar, dtt, dtu, t)
+        accelerations(q, u, a, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val)
+        for r in range(n):
+            v[r] = (v[r] + hdt * a[r]) / (1.0 + hdt * gamma[r])
+        pin1, pd1 = _powers(v, u, minv, gamma, b_idx, b_val)
+        W += hdt * (pin + pin1)
+        D += hdt * (pd + pd1)
+        pin, pd = pin1, pd1
+        rec = step % rec_every == 0
+        if rec or step % check_every == 0 or step == nsteps:
+            e = energy(q, v, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4)
+            status = _check(e, W, D, e0, scale, energy_tol)
+            if rec:
+                row = step // rec_every
+                for k in range(rec_idx.shape[0]):
+                    q_rec[row, k] = q[rec_idx[k]]
+                    v_rec[row, k] = v[rec_idx[k]]
+                e_rec[row, 0], e_rec[row, 1], e_rec[row, 2], e_rec[row, 3] = e, W, D, u
+            if status != OK:
+                return status, step
+    return OK, nsteps
+
+
+@njit(cache=True)
+def _rk_stage(q, v, t, dq_out, dv_out, minv, gamma, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val,
+              nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val, dcode, dpar, dtt, dtu):
+    u = drive_value(dcode, dpar, dtt, dtu, t)
+    accelerations(q, u, dv_out, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val)
+    for r in range(q.shape[0]):
+        dv_out[r] -= gamma[r] * v[r]
+        dq_out[r] = v[r]
+    return u
+
+
+@njit(cache=True)
+def rk4(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_rec, e_rec,
+        minv, gamma, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4,
+        b_idx, b_val, dcode, dpar, dtt, dtu, energy_scale, energy_tol):
+    """Classic fourth-order Runge-Kutta on (q, v) (the thesis' integrator); same I/O as :func:`verlet`.
+
+    The actuator work and the dissipation use Simpson's rule on the RK stages (fourth order
+    like the method, so the energy balance measures the integrator, not the bookkeeping).
+    """
+    n = q.shape[0]
+    k1q, k1v = np.empty(n), np.empty(n)
+    k2q, k2v = np.empty(n), np.empty(n)
+    k3q, k3v = np.empty(n), np.empty(n)
+    k4q, k4v = np.empty(n), np.empty(n)
+    qt, vt = np.empty(n), np.empty(n)
+    u = drive_value(dcode, dpar, dtt, dtu, t0)
+    e0 = energy(q, v, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4)
+    for k in range(rec_idx.shape[0]):
+        q_rec[0, k] = q[rec_idx[k]]
+        v_rec[0, k] = v[rec_idx[k]]
+    e_rec[0, 0], e_rec[0, 1], e_rec[0, 2], e_rec[0, 3] = e0, 0.0, 0.0, u
+    scale = max(energy_scale, abs(e0))
+    W = 0.0
+    D = 0.0
+    h = dt
+    for step in range(1, nsteps + 1):
+        t = t0 + (step - 1) * dt
+        u1 = _rk_stage(q, v, t, k1q, k1v, minv, gamma, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val, dcode, dpar, dtt, dtu)
+        p1, d1 = _powers(v, u1, minv, gamma, b_idx, b_val)
+        for r in range(n):
+            qt[r] = q[r] + 0.5 * h * k1q[r]
+            vt[r] = v[r] + 0.5 * h * k1v[r]
+        u2 = _rk_stage(qt, vt, t + 0.5 * h, k2q, k2v, minv, gamma, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val, dcode, dpar, dtt, dtu)
+        p2, d2 = _powers(vt, u2, minv, gamma, b_idx, b_val)
+        for r in range(n):
+            qt[r] = q[r] + 0.5 * h * k2q[r]
+            vt[r] = v[r] + 0.5 * h * k2v[r]
+        u3 = _rk_stage(qt, vt, t + 0.5 * h, k3q, k3v, minv, gamma, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val, dcode, dpar, dtt, dtu)
+        p3, d3 = _powers(vt, u3, minv, gamma, b_idx, b_val)
+        for r in range(n):
+            qt[r] = q[r] + h * k3q[r]
+            vt[r] = v[r] + h * k3v[r]
+        u4 = _rk_stage(qt, vt, t + h, k4q, k4v, minv, gamma, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val, dcode, dpar, dtt, dtu)
+        p4, d4 = _powers(vt, u4, minv, gamma, b_idx, b_val)
+        for r in range(n):
+            q[r] += h / 6.0 * (k1q[r] + 2.0 * k2q[r] + 2.0 * k3q[r] + k4q[r])
+            v[r] += h / 6.0 * (k1v[r] + 2.0 * k2v[r] + 2.0 * k3v[r] + k4v[r])
+        # the RK weights applied to the stage powers: the same quadrature the method uses
+        W += h / 6.0 * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
+        D += h / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+        rec = step % rec_every == 0
+        if rec or step % check_every == 0 or step == nsteps:
+            e = energy(q, v, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4)
+            status = _check(e, W, D, e0, scale, energy_tol)
+            if rec:
+                row = step // rec_every
+                for k in range(rec_idx.shape[0]):
+                    q_rec[row, k] = q[rec_idx[k]]
+                    v_rec[row, k] = v[rec_idx[k]]
+                u = drive_value(dcode, dpar, dtt, dtu, t + h)
+                e_rec[row, 0], e_rec[row, 1], e_rec[row, 2], e_rec[row, 3] = e, W, D, u
+            if status != OK:
+                return status, step
+    return OK, nsteps
+
+
+@njit(cache=True)
+def _chain_xi(q, c, n):
+    """Compression of chain contact c: q_c - q_(c+1), or q_(n-1) against the far wall (c = n - 1)."""
+    if c < n - 1:
+        return q[c] - q[c + 1]
+    return q[c]
+
+
+@njit(cache=True)
+def _chain_energy(q, v, minv, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left):
+    n = q.shape[0]
+    e = 0.5 * k_left * q[0] * q[0]
+    for r in range(n):
+        e += 0.5 * v[r] * v[r] / minv[r]
+    for c in range(n):
+        if kind[c] >= 0:
+            e += _contact_energy(kind[c], _chain_xi(q, c, n), cA[c], cd0[c], cF0[c], ck2[c], ck3[c], ck4[c])
+    return e
+
+
+@njit(cache=True)
+def _chain_forces(q, v, u, a, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, hdt, close):
+    """Accelerations of the chain; with ``close`` also the closing Verlet half-kick in the same
+    pass. Returns the dissipated power after the kick (0 if not ``close``)."""
+    n = q.shape[0]
+    Fl = 0.0
+    pd = 0.0
+    for r in range(n):
+        Fr = 0.0
+        if kind[r] >= 0:
+            Fr = _contact_force(kind[r], _chain_xi(q, r, n), cA[r], cd0[r], cF0[r], ck2[r], ck3[r], ck4[r])
+        ar = (Fl - Fr) * minv[r]
+        if r == 0:
+            ar += (b_val * u - k_left * q[0]) * minv[0]
+        a[r] = ar
+        if close:
+            vr = (v[r] + hdt * ar) / (1.0 + hdt * gamma[r])
+            v[r] = vr
+            pd += gamma[r] * vr * vr / minv[r]
+        Fl = Fr
+    return pd
+
+
+@njit(cache=True)
+def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_rec, e_rec,
+                 minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val,
+                 dcode, dpar, dtt, dtu, energy_scale, energy_tol):
+    """Velocity Verlet specialised to a 1-DOF-per-bead nearest-neighbour chain.
+
+    Contact c < n - 1 joins DOF c and c + 1 (compression q_c - q_(c+1)); contact n - 1 is the
+    far wall (compression q_(n-1)), absent when ``kind[n-1] < 0`` (free end). DOF 0 is tied to
+    the actuator by the linear spring ``k_left`` (b = ``b_val``). Same method, records and checks
+    as :func:`verlet`, with forces and the closing half-kick fused into one pass per step so the
+    chain runs at memory speed.
+    """
+    n = q.shape[0]
+    a = np.empty(n)
+    hdt = 0.5 * dt
+    u = drive_value(dcode, dpar, dtt, dtu, t0)
+    _chain_forces(q, v, u, a, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, hdt, False)
+    e0 = _chain_energy(q, v, minv, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left)
+    for k in range(rec_idx.shape[0]):
+        q_rec[0, k] = q[rec_idx[k]]
+        v_rec[0, k] = v[rec_idx[k]]
+    e_rec[0, 0], e_rec[0, 1], e_rec[0, 2], e_rec[0, 3] = e0, 0.0, 0.0, u
+    scale = max(energy_scale, abs(e0))
+    W = 0.0
+    D = 0.0
+    pin = u * b_val * v[0]
+    pd = 0.0
+    for r in range(n):
+        pd += gamma[r] * v[r] * v[r] / minv[r]
+    for step in range(1, nsteps + 1):
+        for r in range(n):
+            v[r] += hdt * (a[r] - gamma[r] * v[r])
+            q[r] += dt * v[r]
+        t = t0 + step * dt
+        u = drive_value(dcode, dpar, dtt, dtu, t)
+        pd1 = _chain_forces(q, v, u, a, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, hdt, True)
+        pin1 = u * b_val * v[0]
+        W += hdt * (pin + pin1)
+        D += hdt * (pd + pd1)
+        pin, pd = pin1, pd1
+        rec = step % rec_every == 0
+        if rec or step % check_every == 0 or step == nsteps:
+            e = _chain_energy(q, v, minv, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left)
+            status = _check(e, W, D, e0, scale, energy_tol)
+            if rec:
+                row = step // rec_every
+                for k in range(rec_idx.shape[0]):
+                    q_rec[row, k] = q[rec_idx[k]]
+                    v_rec[row, k] = v[rec_idx[k]]
+                e_rec[row, 0], e_rec[row, 1], e_rec[row, 2], e_rec[row, 3] = e, W, D, u
+            if status != OK:
+                return status, step
+    return OK, nsteps
+
+
+@njit(cache=True)
+def propagate_linear(z, Phi, P, u_nodes, rec_every, nsteps, rec_idx_z, z_rec):
+    """Exact propagator of a linear system with piecewise-cubic input.
+
+    z_(n+1) = Phi z_n + sum_k a_(n,k) P[:, k], where a_(n,k) are the monomial coefficients (in the
+    normalised step time theta in [0, 1]) of the cubic through the actuator samples
+    ``u_nodes[3 n + 0..3]`` at theta = 0, 1/3, 2/3, 1, and P[:, k] = k! h phi_(k+1)(A h) beta.
+    Records z[rec_idx_z] every ``rec_every`` steps (row 0 = initial state).
+    """
+    m = z.shape[0]
+    zn = np.empty(m)
+    for k in range(rec_idx_z.shape[0]):
+        z_rec[0, k] = z[rec_idx_z[k]]
+    for step in range(nsteps):
+        u0 = u_nodes[3 * step]
+        u1 = u_nodes[3 * step + 1]
+        u2 = u_nodes[3 * step + 2]
+        u3 = u_nodes[3 * step + 3]
+        # Lagrange -> monomial coefficients on theta nodes 0, 1/3, 2/3, 1
+        a0 = u0
+        a1 = (-11.0 * u0 + 18.0 * u1 - 9.0 * u2 + 2.0 * u3) / 2.0
+        a2 = 9.0 * (2.0 * u0 - 5.0 * u1 + 4.0 * u2 - u3) / 2.0
+        a3 = 27.0 * (-u0 + 3.0 * u1 - 3.0 * u2 + u3) / 6.0
+        for r in range(m):
+            s = P[r, 0] * a0 + P[r, 1] * a1 + P[r, 2] * a2 + P[r, 3] * a3
+            for c in range(m):
+                s += Phi[r, c] * z[c]
+            zn[r] = s
+        for r in range(m):
+            z[r] = zn[r]
+        if (step + 1) % rec_every == 0:
+            row = (step + 1) // rec_every
+            for k in range(rec_idx_z.shape[0]):
+                z_rec[row, k] = z[rec_idx_z[k]]
+        if not math.isfinite(z[0]):
+            return NOT_FINITE, step + 1
+    return OK, nsteps

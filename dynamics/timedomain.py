@@ -1,0 +1,886 @@
+"""Time-domain response of a finite bead network to an actuator drive.
+
+One entry point, :func:`simulate`, integrates the equations of motion assembled from the
+lattice model (:mod:`dynamics.lattice`) — the thesis' eqs. (2.39), (2.42), (2.43) and (3.7),
+generalised to any network with per-contact stiffnesses and loads:
+
+    m q'' = - K q - G^T F(G q) + b u_act(t) - m gamma q'
+
+Models (``model``)
+    ``"linear"``: every spring linear (normal, shear, torsion).
+    ``"nonlinear"``: Hertz normal law A [delta0 + xi]_+^(3/2) with contact opening for every
+    contact that has a Hertz coefficient and a load; tangential and torsional springs stay
+    linear (their Mindlin dependence on the normal load is neglected, as in the thesis).
+    ``"fpu"``: the weakly nonlinear expansion k2 xi + k3 xi^2 + k4 xi^3 of the same law
+    (:func:`dynamics.contact.hertz_expansion`), no opening.
+    The static loads are balanced by constant external forces (the magnets), so q = 0 is the
+    equilibrium and the bead of an opened contact still feels its magnetic pull.
+
+DOF subsets (``dofs``)
+    ``"auto"`` models no more than the scene needs: ``"longitudinal"`` (one translation per
+    bead) when every contact normal and the drive are along one axis; ``"sagittal"`` (two
+    in-plane translations and the rotation about the plane normal) when all beads, normals and
+    the drive lie in one coordinate plane; ``"full"`` (6 DOF per bead) otherwise. The choice is
+    verified on the assembled stiffness (the discarded block must be exactly decoupled) and
+    reported with its reason.
+
+Driver (thesis (2.39))
+    The driver bead is tied to the actuator through a contact with normal stiffness K_g and
+    shear stiffness K'_g acting at its contact point (so a transverse drive also twists the
+    bead, as in (2.43)); its translations are damped with tau_g along the actuator normal and
+    tau'_g across it, replacing the chain's tau on that bead.
+
+Integrators (``integrator``)
+    ``"verlet"`` (default): velocity Verlet, symplectic, damping half-kick implicit;
+    ``"rk4"``: classic Runge-Kutta (the thesis' method); ``"exact"``: linear model only,
+    z_(n+1) = exp(A h) z_n + exact integral of the piecewise-cubic actuator signal (matrix
+    exponential of an augmented matrix, Al-Mohy & Higham 2011, Thm 2.1): no stability limit and
+    no time-step error for the system itself; ``"dop853"``: scipy ``solve_ivp`` reference.
+    Verlet and RK4 run in compiled loops (:mod:`dynamics._kernels`).
+
+Honesty
+    The highest frequency omega_max of the (tangent) system gives the explicit stability
+    limits 2/omega_max (Verlet) and the RK4 boundary along arg(lambda) (2 sqrt 2 / omega_max
+    undamped); a larger ``dt`` is rejected, ``dt="auto"`` picks a safe one. The energy balance
+    E - W + D (W actuator work, D dissipated energy) is monitored during the run; NaN/overflow
+    or a growth beyond ``energy_tolerance`` raises :class:`NumericalInstabilityError` or
+    :class:`EnergyGrowthError` (both ``ArithmeticError``) instead of returning numbers.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from . import _kernels as _k
+from . import contact as hm
+from .lattice import DOF_NAMES, SUBSTRATE, Contact, Network, mass_vector, stiffness_matrix
+
+MODELS = ("linear", "nonlinear", "fpu")
+INTEGRATORS = ("verlet", "rk4", "exact", "dop853")
+DOF_SETS = ("auto", "longitudinal", "sagittal", "full")
+FAR_ENDS = ("free", "fixed")
+AXES = {"x": 0, "y": 1, "z": 2}
+
+# thesis §2.4.1: the glued driver bead
+K_G = 1.49e8  # N/m, longitudinal
+TAU_G = 0.17e-3  # s
+K_G_SHEAR = 1.75e8  # N/m
+TAU_G_SHEAR = 0.1e-3  # s
+
+
+class TimeDomainError(ArithmeticError):
+    """Numerical failure of a time-domain run."""
+
+
+class NumericalInstabilityError(TimeDomainError):
+    """NaN or overflow in the state (step beyond the stability limit, or a diverging model)."""
+
+
+class EnergyGrowthError(TimeDomainError):
+    """The energy balance E - W + D drifted beyond the tolerance."""
+
+
+@dataclass(frozen=True)
+class Driver:
+    """Coupling of the driver bead to the actuator (thesis (2.39)).
+
+    Parameters
+    ----------
+    bead : int
+        Driver bead index.
+    normal : (3,) array, optional
+        Unit vector from the driver's centre to the actuator contact; default: opposite to the
+        mean normal of the driver's bead contacts (the free side of a chain end).
+    K_g, K_g_shear : float
+        Normal and shear stiffness of the actuator contact, N/m.
+    tau_g, tau_g_shear : float or None
+        Damping times of the driver bead along / across the actuator normal, s (None: undamped).
+    """
+
+    bead: int = 0
+    normal: np.ndarray | None = None
+    K_g: float = K_G
+    tau_g: float | None = TAU_G
+    K_g_shear: float = K_G_SHEAR
+    tau_g_shear: float | None = TAU_G_SHEAR
+
+    def __post_init__(self):
+        for name in ("K_g", "K_g_shear"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"driver {name} = {v!r} N/m is not allowed; must be >= 0 and finite")
+        for name in ("tau_g", "tau_g_shear"):
+            v = getattr(self, name)
+            if v is not None and not (v > 0):
+                raise ValueError(f"driver {name} = {v!r} s is not allowed; a damping time must be > 0 (absent: undamped)")
+
+    def describe(self) -> dict:
+        return {"bead": self.bead, "K_g": self.K_g, "tau_g": self.tau_g, "K_g_shear": self.K_g_shear,
+                "tau_g_shear": self.tau_g_shear,
+                "normal": None if self.normal is None else [float(x) for x in self.normal]}
+
+
+@dataclass(frozen=True)
+class DofSubset:
+    """The modelled DOFs: ``components`` (indices into DOF_NAMES) of every bead."""
+
+    name: str
+    components: tuple
+    reason: str
+
+    @property
+    def names(self) -> tuple:
+        return tuple(DOF_NAMES[c] for c in self.components)
+
+
+@dataclass
+class System:
+    """Reduced equations of motion (n = beads x components DOFs), see module docstring."""
+
+    network: Network
+    model: str
+    dofs: DofSubset
+    full_index: np.ndarray  # (n,) index 6 * bead + component of each reduced DOF
+    minv: np.ndarray
+    gamma: np.ndarray
+    K: sp.csr_matrix  # linear springs (n, n)
+    G: sp.csr_matrix  # nonlinear contact compressions (nc, n)
+    nl_kind: np.ndarray
+    nl: dict  # per nonlinear contact: A, d0, F0, k2, k3, k4 (nc,)
+    b: np.ndarray  # (n,) force per metre of actuator displacement, N/m
+    chain: dict | None = None  # arrays of the specialised chain kernel, when applicable
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return self.minv.size
+
+    def tangent_stiffness(self, xi: float | np.ndarray = 0.0) -> sp.csr_matrix:
+        """Linearised stiffness (n, n), N/m, with every nonlinear contact at compression ``xi`` (m)."""
+        if self.G.shape[0] == 0:
+            return self.K
+        xi = np.broadcast_to(np.asarray(xi, dtype=float), (self.G.shape[0],))
+        k = np.empty_like(xi)
+        hz = self.nl_kind == _k.NL_HERTZ
+        d = np.maximum(self.nl["d0"] + xi, 0.0)
+        k[hz] = 1.5 * self.nl["A"][hz] * np.sqrt(d[hz])
+        fp = ~hz
+        k[fp] = self.nl["k2"][fp] + 2 * self.nl["k3"][fp] * xi[fp] + 3 * self.nl["k4"][fp] * xi[fp] ** 2
+        return (self.K + self.G.T @ sp.diags(k) @ self.G).tocsr()
+
+    def kernel_args(self):
+        """Arrays passed to the generic compiled kernels, in their order."""
+        K, G = self.K, self.G
+        nl = self.nl
+        return (self.minv, self.gamma, K.indptr.astype(np.int64), K.indices.astype(np.int64), K.data,
+                G.indptr.astype(np.int64), G.indices.astype(np.int64), G.data, self.nl_kind,
+                nl["A"], nl["d0"], nl["F0"], nl["k2"], nl["k3"], nl["k4"])
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Mechanical energy (J) of states q, v of shape (n,) or (n, ns) (vectorised, NumPy)."""
+        q2, v2 = np.atleast_2d(q.T).T, np.atleast_2d(v.T).T
+        e = 0.5 * np.sum(v2**2 / self.minv[:, None], axis=0) + 0.5 * np.sum(q2 * (self.K @ q2), axis=0)
+        if self.G.shape[0]:
+            xi = self.G @ q2
+            nl = {k: v[:, None] for k, v in self.nl.items()}
+            kind = self.nl_kind[:, None]
+            d = np.maximum(nl["d0"] + xi, 0.0)
+            Vh = 0.4 * nl["A"] * (d**2.5 - nl["d0"] ** 2.5) - nl["F0"] * xi
+            Vf = xi**2 * (0.5 * nl["k2"] + xi * (nl["k3"] / 3 + 0.25 * nl["k4"] * xi))
+            e = e + np.sum(np.where(kind == _k.NL_HERTZ, Vh, Vf), axis=0)
+        return e if q.ndim > 1 else float(e[0])
+
+    def accelerations(self, q: np.ndarray, v: np.ndarray, u_act: float) -> np.ndarray:
+        """q'' (n,) including damping (NumPy; used by the DOP853 reference)."""
+        f = -(self.K @ q) + self.b * u_act
+        if self.G.shape[0]:
+            xi = self.G @ q
+            d = self.nl["d0"] + xi
+            Fh = self.nl["A"] * np.maximum(d, 0.0) ** 1.5 - self.nl["F0"]
+            Ff = xi * (self.nl["k2"] + xi * (self.nl["k3"] + xi * self.nl["k4"]))
+            f -= self.G.T @ np.where(self.nl_kind == _k.NL_HERTZ, Fh, Ff)
+        return self.minv * f - self.gamma * v
+
+
+# ---------------------------------------------------------------------------------------------
+# assembly
+# ---------------------------------------------------------------------------------------------
+def _unit(v, name) -> np.ndarray:
+    v = np.asarray(v, dtype=float).reshape(-1)
+    nrm = np.linalg.norm(v) if v.shape == (3,) else 0.0
+    if not nrm > 0:
+        raise ValueError(f"{name} = {v!r}: expected a non-zero 3-vector")
+    return v / nrm
+
+
+def direction_vector(direction) -> np.ndarray:
+    """Unit 3-vector from ``"x"``/``"y"``/``"z"`` (optionally signed, ``"-x"``) or a 3-vector."""
+    if isinstance(direction, str):
+        s = direction.strip().lower()
+        sign = -1.0 if s.startswith("-") else 1.0
+        s = s.lstrip("+-")
+        if s not in AXES:
+            raise ValueError(f"drive.direction = {direction!r} is not allowed; choose one of: x, y, z")
+        e = np.zeros(3)
+        e[AXES[s]] = sign
+        return e
+    return _unit(direction, "drive.direction")
+
+
+def _actuator_normal(net: Network, driver: Driver) -> np.ndarray:
+    if driver.normal is not None:
+        return _unit(driver.normal, "driver.normal")
+    ns = [c.normal if c.i == driver.bead else -c.normal
+          for c in net.contacts if c.j != SUBSTRATE and driver.bead in (c.i, c.j)]
+    if not ns:
+        raise ValueError(f"driver bead {driver.bead} touches no other bead; give driver.normal explicitly")
+    s = -np.sum(ns, axis=0)
+    if np.linalg.norm(s) < 1e-9:
+        raise ValueError(f"driver bead {driver.bead} has no free side (its contact normals cancel); give driver.normal explicitly")
+    return s / np.linalg.norm(s)
+
+
+def _far_end_walls(net: Network, driver_bead: int) -> list:
+    """Contacts to a fixed wall on the free side of every end bead (one bead contact) but the driver.
+
+    The wall takes the stiffness, load and Hertz coefficient of the end bead's only contact:
+    a rigid, immovable neighbour (the thesis' u_(N+1) = 0).
+    """
+    walls = []
+    for b in range(net.n_beads):
+        if b == driver_bead:
+            continue
+        cs = [c for c in net.contacts if c.j != SUBSTRATE and b in (c.i, c.j)]
+        if len(cs) == 1:
+            c = cs[0]
+            n_out = -(c.normal if c.i == b else -c.normal)
+            walls.append(Contact(b, SUBSTRATE, n_out, c.k_n, c.k_s, c.k_t, c.load, c.hertz_A))
+    return walls
+
+
+def _check_connected(net: Network, driver_bead: int) -> None:
+    touched = np.zeros(net.n_beads, dtype=bool)
+    touched[driver_bead] = True
+    for c in net.contacts:
+        if max(c.k_n, c.k_s, c.k_t) > 0 or c.hertz_A > 0:
+            touched[c.i] = True
+            if c.j >= 0:
+                touched[c.j] = True
+    if not touched.all():
+        b = int(np.nonzero(~touched)[0][0])
+        raise ValueError(f"bead {b} is in no contact: it would float as a free rigid body (ill-posed); "
+                         f"add a contact or remove the bead")
+
+
+def _select_dofs(net: Network, normals: np.ndarray, drive_dir: np.ndarray, request: str) -> list[DofSubset]:
+    """Candidate DOF subsets, cheapest first (the caller verifies decoupling)."""
+    tol = 1e-12
+    cands = []
+    full = DofSubset("full", tuple(range(6)), "general 3D motion: 6 DOF per bead")
+    if request in ("auto", "longitudinal"):
+        for e in range(3):
+            if np.all(np.abs(np.delete(normals, e, axis=1)) < tol) and np.all(np.abs(np.delete(drive_dir, e)) < tol):
+                cands.append(DofSubset("longitudinal", (e,),
+                                       f"every contact normal and the drive lie along {'xyz'[e]}: u_{'xyz'[e]} decouples"))
+    if request in ("auto", "sagittal"):
+        pos = net.positions
+        for c in (2, 1, 0):
+            if (np.ptp(pos[:, c]) < 1e-12 * max(1.0, np.abs(pos).max()) and np.all(np.abs(normals[:, c]) < tol)
+                    and abs(drive_dir[c]) < tol):
+                a, b = [k for k in range(3) if k != c]
+                cands.append(DofSubset("sagittal", (a, b, 3 + c),
+                                       f"beads, contact normals and the drive lie in the {'xyz'[a]}{'xyz'[b]} plane: "
+                                       f"(u_{'xyz'[a]}, u_{'xyz'[b]}, phi_{'xyz'[c]}) decouple from the out-of-plane set"))
+    if request in ("auto", "full"):
+        cands.append(full)
+    if request != "auto" and not cands:
+        raise ValueError(f"dofs = {request!r} does not fit this network and drive (normals or drive leave that subset); use 'auto' or 'full'")
+    return cands
+
+
+def build_system(net: Network, *, model: str = "linear", drive_direction="x", driver: Driver = Driver(),
+                 damping_tau: float | None = None, rotational_damping_tau: float | None = None,
+                 far_end: str = "free", dofs: str = "auto") -> System:
+    """Assemble the reduced equations of motion of ``net`` driven through ``driver``.
+
+    Parameters
+    ----------
+    net : Network
+        Finite network (no periodic contacts).
+    model : {"linear", "nonlinear", "fpu"}
+    drive_direction : str or (3,) array
+        Direction of the actuator displacement.
+    driver : Driver
+    damping_tau : float, optional
+        On-site viscous damping time of the translations, s (m/tau q'); None: lossless.
+    rotational_damping_tau : float, optional
+        The same for the rotations (the thesis leaves them undamped).
+    far_end : {"free", "fixed"}
+        ``"fixed"`` ties every end bead other than the driver to a rigid wall.
+    dofs : {"auto", "longitudinal", "sagittal", "full"}
+    """
+    if model not in MODELS:
+        raise ValueError(f"simulate.model = {model!r} is not allowed; choose one of: {', '.join(MODELS)}")
+    if far_end not in FAR_ENDS:
+        raise ValueError(f"simulate.far_end = {far_end!r} is not allowed; choose one of: {', '.join(FAR_ENDS)}")
+    if dofs not in DOF_SETS:
+        raise ValueError(f"simulate.dofs = {dofs!r} is not allowed; choose one of: {', '.join(DOF_SETS)}")
+    for name, tau in (("damping_tau", damping_tau), ("rotational_damping_tau", rotational_damping_tau)):
+        if tau is not None and not (tau > 0):
+            raise ValueError(f"simulate.{name} = {tau!r} s is not allowed; a damping time must be > 0 (absent: lossless)")
+    if net.lattice_vector is not None or any(c.shift for c in net.contacts):
+        raise ValueError("simulate: the network is a periodic cell; the time domain needs a finite structure")
+    if not (0 <= driver.bead < net.n_beads):
+        raise ValueError(f"driver.bead = {driver.bead!r} is outside 0..{net.n_beads - 1}")
+    _check_connected(net, driver.bead)
+    d_dir = direction_vector(drive_direction)
+    n_act = _actuator_normal(net, driver)
+
+    contacts = list(net.contacts)
+    if far_end == "fixed":
+        contacts += _far_end_walls(net, driver.bead)
+    net_ext = Network(net.beads, tuple(contacts))
+    act = Contact(driver.bead, SUBSTRATE, n_act, driver.K_g, driver.K_g_shear, 0.0)
+    net_act = Network(net.beads, (act,))
+    K_act = stiffness_matrix(net_act)
+    d0 = 6 * driver.bead
+    b_full = np.asarray(K_act[:, d0:d0 + 3] @ d_dir).reshape(-1)
+
+    nonlinear = model != "linear"
+    is_nl = np.array([nonlinear and c.hertz_A > 0 and c.load > 0 for c in contacts], dtype=bool)
+    lin_normal = Network(net.beads, tuple(c for c, f in zip(contacts, is_nl) if not f))
+    K_full = (stiffness_matrix(net_ext, parts=("shear", "torsion"))
+              + stiffness_matrix(lin_normal, parts=("normal",)) + K_act).tocsr()
+    nl_contacts = [c for c, f in zip(contacts, is_nl) if f]
+    rows, cols, vals = [], [], []
+    for r, c in enumerate(nl_contacts):
+        for k in range(3):
+            if c.normal[k] != 0.0:
+                rows += [r]
+                cols += [6 * c.i + k]
+                vals += [c.normal[k]]
+                if c.j >= 0:
+                    rows += [r]
+                    cols += [6 * c.j + k]
+                    vals += [-c.normal[k]]
+    G_full = sp.csr_matrix((vals, (rows, cols)), shape=(len(nl_contacts), net.n_dofs))
+
+    # DOF subset, cheapest first, verified on the full tangent (all springs) and the drive
+    K_all = (stiffness_matrix(net_ext) + K_act).tocsr()
+    normals = np.array([c.normal for c in contacts] + [n_act])
+    kscale = abs(K_all).max() or 1.0
+    chosen = None
+    for cand in _select_dofs(net, normals, d_dir, dofs):
+        keep = np.zeros(net.n_dofs, dtype=bool)
+        for c in cand.components:
+            keep[c::6] = True
+        off = K_all[keep][:, ~keep]
+        goff = G_full[:, ~keep]
+        if ((off.nnz == 0 or abs(off).max() <= 1e-12 * kscale) and np.all(np.abs(b_full[~keep]) <= 1e-12 * max(1.0, np.abs(b_full).max()))
+                and (goff.nnz == 0 or abs(goff).max() <= 1e-12)):
+            chosen = cand
+            break
+    if chosen is None:
+        raise ValueError(f"dofs = {dofs!r}: the requested subset does not decouple from the other DOFs for this network and drive")
+    idx = np.nonzero(keep)[0]
+
+    m = mass_vector(net)
+    gam = np.zeros(net.n_dofs)
+    if damping_tau is not None:
+        for c in range(3):
+            gam[c::6] = 1.0 / damping_tau
+    if rotational_damping_tau is not None:
+        for c in range(3, 6):
+            gam[c::6] = 1.0 / rotational_damping_tau
+    g_l = 0.0 if driver.tau_g is None else 1.0 / driver.tau_g
+    g_s = 0.0 if driver.tau_g_shear is None else 1.0 / driver.tau_g_shear
+    for c in range(3):
+        gam[d0 + c] = g_l * n_act[c] ** 2 + g_s * (1.0 - n_act[c] ** 2)
+
+    K = K_full[idx][:, idx].tocsr()
+    K.eliminate_zeros()
+    G = G_full[:, idx].tocsr()
+    A = np.array([c.hertz_A for c in nl_contacts], dtype=float)
+    F0 = np.array([c.load for c in nl_contacts], dtype=float)
+    if len(nl_contacts):
+        k2, k3, k4 = (np.asarray(x, dtype=float) for x in hm.hertz_expansion(F0, A))
+        dd0 = (F0 / A) ** (2.0 / 3.0)
+    else:
+        k2 = k3 = k4 = dd0 = np.zeros(0)
+    kind = np.full(len(nl_contacts), _k.NL_HERTZ if model == "nonlinear" else _k.NL_FPU, dtype=np.int64)
+    system = System(net, model, chosen, idx, 1.0 / m[idx], gam[idx], K, G, kind,
+                    {"A": A, "d0": dd0, "F0": F0, "k2": k2, "k3": k3, "k4": k4}, b_full[idx])
+    system.info = {"actuator_normal": n_act.tolist(), "drive_direction": d_dir.tolist(), "far_end": far_end,
+                   "n_contacts": len(contacts), "n_nonlinear_contacts": len(nl_contacts),
+                   "damping_tau": damping_tau, "rotational_damping_tau": rotational_damping_tau,
+                   "driver": driver.describe()}
+    system.chain = _chain_form(system, net, contacts, is_nl, driver)
+    return system
+
+
+def _chain_form(sys_: System, net: Network, contacts, is_nl, driver) -> dict | None:
+    """Arrays of :func:`dynamics._kernels.chain_verlet` if the reduced system is a nearest-
+    neighbour chain driven at DOF 0 (one DOF per bead, contacts (b, b+1), optional far wall).
+
+    Linear contacts enter as expansions with k3 = k4 = 0. The result is cross-checked against
+    the generic assembly; any mismatch returns None (the generic kernel is then used).
+    """
+    if sys_.dofs.name != "longitudinal" or driver.bead != 0:
+        return None
+    e = sys_.dofs.components[0]
+    n = net.n_beads
+    pos = net.positions[:, e]
+    if n < 2 or not np.all(np.diff(pos) > 0):
+        return None
+    kind = np.full(n, -1, dtype=np.int64)
+    slot_nl = np.zeros(n, dtype=bool)
+    arr = {k: np.zeros(n) for k in ("A", "d0", "F0", "k2", "k3", "k4")}
+    for c, nl in zip(contacts, is_nl):
+        if c.j == SUBSTRATE:
+            if c.i != n - 1 or c.normal[e] <= 0:
+                return None
+            slot = n - 1
+        else:
+            i, j = (c.i, c.j) if c.normal[e] > 0 else (c.j, c.i)
+            if j != i + 1:
+                return None
+            slot = i
+        if kind[slot] >= 0:
+            return None
+        if nl:
+            A, F0 = c.hertz_A, c.load
+            k2, k3, k4 = (float(x) for x in hm.hertz_expansion(F0, A))
+            arr["A"][slot], arr["F0"][slot], arr["d0"][slot] = A, F0, (F0 / A) ** (2 / 3)
+            arr["k2"][slot], arr["k3"][slot], arr["k4"][slot] = k2, k3, k4
+            kind[slot] = _k.NL_HERTZ if sys_.model == "nonlinear" else _k.NL_FPU
+            slot_nl[slot] = True
+        else:
+            arr["k2"][slot] = c.k_n
+            kind[slot] = _k.NL_FPU
+    if np.any(kind[:-1] < 0):
+        return None
+    # linear part of the generic assembly, rebuilt from the chain arrays
+    Kc = sp.lil_matrix((n, n))
+    for s in range(n):
+        if kind[s] >= 0 and not slot_nl[s]:
+            k = arr["k2"][s]
+            Kc[s, s] += k
+            if s < n - 1:
+                Kc[s + 1, s + 1] += k
+                Kc[s, s + 1] -= k
+                Kc[s + 1, s] -= k
+    k_left = float(sys_.K[0, 0] - Kc[0, 0])
+    Kc[0, 0] += k_left
+    diff = (sys_.K - Kc.tocsr())
+    if diff.nnz and abs(diff).max() > 1e-9 * abs(sys_.K).max():
+        return None
+    if np.any(sys_.b[1:] != 0):
+        return None
+    return {"kind": kind, **arr, "k_left": k_left, "b_val": float(sys_.b[0])}
+
+
+# ---------------------------------------------------------------------------------------------
+# stability
+# ---------------------------------------------------------------------------------------------
+def omega_max(system: System, xi_max: float = 0.0) -> float:
+    """Highest angular frequency (rad/s) of the undamped tangent system, nonlinear contacts
+    linearised at compressions 0 and +-``xi_max`` (m); the largest is returned.
+
+    Lanczos (``eigsh``) on M^-1/2 K M^-1/2, dense for small systems; Gershgorin's bound (an
+    upper bound, hence a safe step) if Lanczos fails.
+    """
+    s = np.sqrt(system.minv)
+    best = 0.0
+    for xi in {0.0, float(xi_max), -float(xi_max)}:
+        Kt = system.tangent_stiffness(xi)
+        S = sp.diags(s) @ Kt @ sp.diags(s)
+        if system.n <= 600:
+            lam = float(np.linalg.eigvalsh(S.toarray())[-1])
+        else:
+            try:
+                from scipy.sparse.linalg import eigsh
+                lam = float(eigsh(S.tocsc(), k=1, which="LA", tol=1e-6, return_eigenvectors=False, maxiter=5000)[0])
+                lam *= 1.0 + 1e-5  # Lanczos converges from below
+            except Exception:  # noqa: BLE001 - any failure falls back to a rigorous bound
+                lam = float(np.max(np.asarray(abs(S).sum(axis=1)).reshape(-1)))
+        best = max(best, lam)
+    return math.sqrt(max(best, 0.0))
+
+
+def rk4_stability_radius(angle: float) -> float:
+    """Distance from 0 to the boundary of the RK4 stability region along arg(z) = ``angle``
+    (rad, in [pi/2, pi]): largest r with |R(r e^(i angle))| <= 1, R(z) = sum_k<=4 z^k/k!."""
+    def R(r):
+        z = r * complex(math.cos(angle), math.sin(angle))
+        return abs(1 + z + z * z / 2 + z**3 / 6 + z**4 / 24)
+    # march outwards, then bisect the first crossing (the region is star-shaped enough here)
+    r, step = 1e-3, 1e-2
+    while R(r + step) <= 1.0 + 1e-15 and r < 10:
+        r += step
+    lo, hi = r, r + step
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if R(mid) <= 1.0 + 1e-15 else (lo, mid)
+    return lo
+
+
+def stability_limit(system: System, integrator: str, xi_max: float = 0.0) -> tuple[float, float, str]:
+    """(omega_max rad/s, largest stable dt s, the rule used) for ``integrator``."""
+    w = omega_max(system, xi_max)
+    if integrator in ("exact", "dop853"):
+        return w, math.inf, f"{integrator} has no step-size stability limit"
+    if w == 0.0:
+        return w, math.inf, "no stiffness"
+    if integrator == "verlet":
+        return w, 2.0 / w, "velocity Verlet: dt < 2 / omega_max (damping taken implicitly)"
+    g = float(np.max(system.gamma)) if system.gamma.size else 0.0
+    lam = complex(-0.5 * g, math.sqrt(max(w * w - 0.25 * g * g, 0.0)))
+    dt = rk4_stability_radius(math.atan2(lam.imag, lam.real)) / abs(lam)
+    if g > 0:
+        dt = min(dt, rk4_stability_radius(math.pi) / g)  # an overdamped DOF: real eigenvalue -gamma
+    return w, dt, "RK4: |lambda| dt inside the RK4 stability region (2 sqrt(2) / omega_max undamped)"
+
+
+# ---------------------------------------------------------------------------------------------
+# run
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class Result:
+    """Outcome of :func:`simulate`: the recorded ``dataset`` and a ``summary`` dict."""
+
+    dataset: object
+    summary: dict
+    system: System
+
+
+def _package_version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("magran")
+    except Exception:  # noqa: BLE001 - not installed (source checkout)
+        return "unknown"
+
+
+def _record_indices(system: System, beads) -> tuple[np.ndarray, np.ndarray]:
+    nb = system.network.n_beads
+    if beads is None:
+        beads = np.arange(nb)
+    beads = np.atleast_1d(np.asarray(beads, dtype=np.int64))
+    if beads.size == 0 or beads.min() < 0 or beads.max() >= nb:
+        raise ValueError(f"simulate.record_beads = {beads.tolist()!r} is not allowed; bead indices must lie in 0..{nb - 1}")
+    pos = {int(f): r for r, f in enumerate(system.full_index)}
+    idx = np.array([pos[6 * int(b) + c] for b in beads for c in system.dofs.components], dtype=np.int64)
+    return beads, idx
+
+
+def simulate(net: Network, drive=None, *, duration: float, model: str = "linear", dt="auto",
+             integrator: str | None = None, drive_direction="x", driver: Driver = Driver(),
+             damping_tau: float | None = None, rotational_damping_tau: float | None = None,
+             far_end: str = "free", dofs: str = "auto", record_every: int = 1, record_beads=None,
+             q0=None, v0=None, rtol: float = 1e-10, energy_tolerance: float = 0.05,
+             kernel: str = "auto", dt_safety: float = 0.25, check_every: int = 64) -> Result:
+    """Integrate the response of ``net`` to ``drive``.
+
+    Parameters
+    ----------
+    net : Network
+        Finite bead network (:mod:`dynamics.structures` builders).
+    drive : dynamics.drives drive, optional
+        Actuator displacement u_act(t), m; None: no drive (initial-value problem, ``q0``/``v0``).
+    duration : float
+        Simulated time, s (rounded up to whole steps).
+    model : {"linear", "nonlinear", "fpu"}
+    dt : float or "auto"
+        Time step, s. Explicit integrators reject a step beyond their stability limit; "auto"
+        takes ``dt_safety`` times the limit, at most 1/(20 f_max) of the drive (exact, dop853:
+        1/(40 f_max), their step being only the input/output resolution).
+    integrator : {"verlet", "rk4", "exact", "dop853"}, optional
+        Default: "verlet".
+    drive_direction : "x" | "y" | "z" or (3,) array
+    driver : Driver
+        Actuator coupling (thesis (2.39)).
+    damping_tau, rotational_damping_tau : float, optional
+        On-site damping times, s (None: lossless).
+    far_end : {"free", "fixed"}
+    dofs : {"auto", "longitudinal", "sagittal", "full"}
+    record_every : int
+        Keep every k-th step (memory O(N + samples)).
+    record_beads : sequence of int, optional
+        Beads to record (default all).
+    q0, v0 : (n,) arrays, optional
+        Initial reduced displacements (m, rad) and velocities.
+    rtol : float
+        DOP853 relative tolerance (absolute tolerances scaled from the drive amplitude).
+    energy_tolerance : float
+        Abort when |E - W + D - E0| exceeds this fraction of the energy scale.
+    kernel : {"auto", "generic", "chain"}
+        Compiled Verlet kernel; "auto" uses the fused chain kernel when the system is a chain.
+
+    Returns
+    -------
+    Result
+        ``dataset``: xarray Dataset with ``displacement``/``velocity`` (time, bead, dof),
+        ``actuator``, ``energy``, ``actuator_work``, ``dissipated_energy`` (time), bead
+        positions, and every parameter in ``attrs``; ``summary``: dict (integrator, model,
+        dofs, dt, steps, seconds, dof_steps_per_second, energy_relative_drift, ...).
+
+    Raises
+    ------
+    ValueError
+        Bad input (named parameter, value and what is allowed).
+    NumericalInstabilityError, EnergyGrowthError
+        The run diverged; nothing is returned.
+    """
+    import xarray as xr
+
+    integrator = "verlet" if integrator is None else integrator
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"simulate.integrator = {integrator!r} is not allowed; choose one of: {', '.join(INTEGRATORS)}")
+    if kernel not in ("auto", "generic", "chain"):
+        raise ValueError(f"kernel = {kernel!r} is not allowed; choose one of: auto, generic, chain")
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"simulate.duration = {duration!r} s is not allowed; must be > 0")
+    if int(record_every) != record_every or record_every < 1:
+        raise ValueError(f"simulate.record_every = {record_every!r} is not allowed; must be an integer >= 1")
+    record_every = int(record_every)
+    system = build_system(net, model=model, drive_direction=drive_direction, driver=driver,
+                          damping_tau=damping_tau, rotational_damping_tau=rotational_damping_tau,
+                          far_end=far_end, dofs=dofs)
+    if integrator == "exact" and system.G.shape[0]:
+        raise ValueError(f"simulate.integrator = 'exact' needs a linear system; model = {model!r} has "
+                         f"{system.G.shape[0]} nonlinear contacts (use verlet, rk4 or dop853)")
+    amp = 0.0 if drive is None else abs(float(drive.amplitude))
+    f_max = 0.0 if drive is None else float(drive.max_frequency)
+    xi_max = 2.0 * amp
+    w, dt_lim, rule = stability_limit(system, integrator, xi_max)
+    if isinstance(dt, str):
+        if dt != "auto":
+            raise ValueError(f"simulate.dt = {dt!r} is not allowed; give a step in s or 'auto'")
+        if integrator in ("verlet", "rk4"):
+            dt_v = dt_safety * dt_lim
+            if f_max > 0:
+                dt_v = min(dt_v, 1.0 / (20.0 * f_max))
+        else:
+            dt_v = min(dt_safety * stability_limit(system, "verlet", xi_max)[1],
+                       1.0 / (40.0 * f_max) if f_max > 0 else math.inf)
+        if not math.isfinite(dt_v):
+            raise ValueError("simulate.dt = 'auto' cannot choose a step: the system has no stiffness and no drive; give dt")
+        dt_auto = True
+    else:
+        dt_v = float(dt)
+        dt_auto = False
+        if not (math.isfinite(dt_v) and dt_v > 0):
+            raise ValueError(f"simulate.dt = {dt!r} s is not allowed; must be > 0 (or 'auto')")
+        if dt_v > dt_lim:
+            raise ValueError(f"simulate.dt = {dt_v:.4g} s exceeds the stability limit {dt_lim:.4g} s of {integrator} "
+                             f"(omega_max = {w:.4g} rad/s; {rule}); use dt <= {dt_lim:.4g} s or dt = 'auto'")
+    dt = dt_v
+    if f_max > 0 and 2.0 * f_max * dt >= 1.0:
+        raise ValueError(f"drive frequency content up to {f_max:.4g} Hz is above the sampling limit 1/(2 dt) = "
+                         f"{0.5 / dt:.4g} Hz of simulate.dt = {dt:.4g} s; lower dt or the drive frequency")
+    if f_max > 0 and 2.0 * f_max * dt * record_every > 1.0:
+        raise ValueError(f"simulate.record_every = {record_every}: the recorded sampling limit 1/(2 dt record_every) = "
+                         f"{0.5 / (dt * record_every):.4g} Hz is below the drive's frequency content ({f_max:.4g} Hz); "
+                         f"lower record_every")
+    nsteps = int(math.ceil(duration / dt - 1e-9))
+    nsamp = nsteps // record_every + 1
+    beads, rec_idx = _record_indices(system, record_beads)
+    n = system.n
+    q = np.zeros(n) if q0 is None else np.array(q0, dtype=float).reshape(-1)
+    v = np.zeros(n) if v0 is None else np.array(v0, dtype=float).reshape(-1)
+    if q.shape != (n,) or v.shape != (n,):
+        raise ValueError(f"q0/v0: expected {n} values (the reduced DOFs), got {q.shape} and {v.shape}")
+
+    if drive is None:
+        dcode, dpar, dtt, dtu = _k.DRIVE_NONE, np.zeros(1), np.zeros(1), np.zeros(1)
+    else:
+        dcode, dpar = int(drive.code), np.asarray(drive.params, dtype=float)
+        dtt, dtu = (np.ascontiguousarray(a, dtype=float) for a in drive.table)
+    # energy scale for the growth test: the work an actuator of this amplitude can put into the
+    # stiffest coupling, or the initial energy
+    e_scale = 0.5 * float(np.abs(system.b).max() if system.b.size else 0.0) * amp**2
+    q_rec = np.zeros((nsamp, rec_idx.size))
+    v_rec = np.zeros((nsamp, rec_idx.size))
+    e_rec = np.full((nsamp, 4), np.nan)
+    kern = "none"
+    t_start = _time.perf_counter()
+    if integrator in ("verlet", "rk4"):
+        use_chain = integrator == "verlet" and system.chain is not None and kernel in ("auto", "chain")
+        if kernel == "chain" and not use_chain:
+            raise ValueError("kernel = 'chain' needs velocity Verlet on a longitudinal nearest-neighbour chain driven at bead 0")
+        b_idx = np.nonzero(system.b)[0].astype(np.int64)
+        b_val = system.b[b_idx].copy()
+        if use_chain:
+            c = system.chain
+            args = (system.minv, system.gamma, c["kind"], c["A"], c["d0"], c["F0"], c["k2"], c["k3"], c["k4"],
+                    c["k_left"], c["b_val"], dcode, dpar, dtt, dtu, e_scale, energy_tolerance)
+            fn, kern = _k.chain_verlet, "chain_verlet"
+        else:
+            args = system.kernel_args() + (b_idx, b_val, dcode, dpar, dtt, dtu, e_scale, energy_tolerance)
+            fn, kern = (_k.verlet, "verlet") if integrator == "verlet" else (_k.rk4, "rk4")
+        # compile or load from the cache outside the timed region
+        fn(q.copy(), v.copy(), 0.0, dt, 0, record_every, check_every, rec_idx, q_rec[:1].copy(), v_rec[:1].copy(), e_rec[:1].copy(), *args)
+        t_start = _time.perf_counter()
+        status, done = fn(q, v, 0.0, dt, nsteps, record_every, check_every, rec_idx, q_rec, v_rec, e_rec, *args)
+        seconds = _time.perf_counter() - t_start
+        if status == _k.NOT_FINITE:
+            raise NumericalInstabilityError(
+                f"{integrator}: the state became NaN/infinite at step {done} (t = {done * dt:.4g} s) with dt = {dt:.4g} s; "
+                f"the stability estimate was {dt_lim:.4g} s (omega_max = {w:.4g} rad/s at the expected amplitude): lower dt")
+        if status == _k.ENERGY_GROWTH:
+            raise EnergyGrowthError(
+                f"{integrator}: the energy balance E - W + D drifted by more than energy_tolerance = {energy_tolerance:g} "
+                f"of the energy scale by step {done} (t = {done * dt:.4g} s) with dt = {dt:.4g} s; lower dt "
+                f"(stability estimate {dt_lim:.4g} s at the expected amplitude)")
+    elif integrator == "exact":
+        q_rec, v_rec, e_rec, seconds, kern = _run_exact(system, q, v, dt, nsteps, record_every, rec_idx,
+                                                        dcode, dpar, dtt, dtu)
+    else:
+        q_rec, v_rec, e_rec, seconds, kern = _run_dop853(system, q, v, dt, nsteps, record_every, rec_idx, drive,
+                                                         rtol, amp, f_max, w)
+    t = np.arange(nsamp) * dt * record_every
+
+    # energy diagnostics
+    E = e_rec[:, 0]
+    lossless = not np.any(system.gamma)
+    t_end_drive = 0.0 if drive is None else drive.end_time
+    drift = None
+    if lossless and t_end_drive is not None and t_end_drive < t[-1]:
+        after = t >= t_end_drive - 1e-12 * max(1.0, t[-1])
+        Ea = E[after]
+        if Ea.size >= 2 and np.all(np.isfinite(Ea)) and Ea[0] != 0:
+            drift = float(np.max(np.abs(Ea - Ea[0])) / abs(Ea[0]))
+    balance = None
+    if integrator in ("verlet", "rk4"):
+        res = E - e_rec[:, 1] + e_rec[:, 2] - E[0]
+        scl = max(np.max(np.abs(E)), np.max(np.abs(e_rec[:, 1])), np.max(np.abs(e_rec[:, 2])), 1e-300)
+        balance = float(np.max(np.abs(res)) / scl)
+
+    comps = system.dofs.names
+    shape = (nsamp, beads.size, len(comps))
+    parameters = {
+        "model": model, "integrator": integrator, "kernel": kern, "dt": dt, "dt_auto": dt_auto, "duration": duration,
+        "steps": nsteps, "record_every": record_every, "dofs": system.dofs.name, "dof_components": list(comps),
+        "dof_reason": system.dofs.reason, "n_beads": net.n_beads, "n_dofs": n, "omega_max": w,
+        "dt_stability_limit": dt_lim if math.isfinite(dt_lim) else None, "stability_rule": rule,
+        "energy_tolerance": energy_tolerance, "rtol": rtol if integrator == "dop853" else None,
+        "drive": None if drive is None else drive.describe(), **system.info,
+        "bead_radius": [float(r) for r in np.unique(net.radii)], "bead_mass": [float(x) for x in np.unique(net.masses)],
+        "contact_k_n": [float(c.k_n) for c in net.contacts], "contact_load": [float(c.load) for c in net.contacts],
+    }
+    version = _package_version()
+    attrs = {"title": "magran time-domain run", "magran_version": version, "parameters": json.dumps(parameters, default=float)}
+    for k in ("model", "integrator", "kernel", "dt", "steps", "record_every", "dofs", "duration", "omega_max", "far_end"):
+        attrs[k] = parameters[k] if not isinstance(parameters[k], bool) else int(parameters[k])
+    for k in ("damping_tau", "rotational_damping_tau"):
+        attrs[k] = "none" if parameters[k] is None else parameters[k]
+    ds = xr.Dataset(
+        {
+            "displacement": (("time", "bead", "dof"), q_rec.reshape(shape),
+                             {"units": "m (u*), rad (phi*)", "long_name": "bead displacement / rotation"}),
+            "velocity": (("time", "bead", "dof"), v_rec.reshape(shape),
+                         {"units": "m/s (u*), rad/s (phi*)", "long_name": "bead velocity / angular velocity"}),
+            "actuator": (("time",), e_rec[:, 3], {"units": "m", "long_name": "actuator displacement u_act"}),
+            "energy": (("time",), E, {"units": "J", "long_name": "mechanical energy (kinetic + springs + contacts)"}),
+            "actuator_work": (("time",), e_rec[:, 1], {"units": "J", "long_name": "work done by the actuator (NaN if not tracked)"}),
+            "dissipated_energy": (("time",), e_rec[:, 2], {"units": "J", "long_name": "energy dissipated by damping (NaN if not tracked)"}),
+            "bead_position": (("bead", "axis"), net.positions[beads], {"units": "m"}),
+        },
+        coords={"time": ("time", t, {"units": "s"}), "bead": ("bead", beads), "dof": ("dof", list(comps)),
+                "axis": ("axis", ["x", "y", "z"])},
+        attrs=attrs,
+    )
+    summary = {
+        "integrator": integrator, "model": model, "kernel": kern, "dofs": system.dofs.name,
+        "dof_components": list(comps), "dof_reason": system.dofs.reason, "n_beads": net.n_beads, "n_dofs": n,
+        "dt": dt, "dt_auto": dt_auto, "dt_stability_limit": parameters["dt_stability_limit"], "omega_max": w,
+        "steps": nsteps, "duration": nsteps * dt, "record_every": record_every, "samples": nsamp,
+        "seconds": seconds, "dof_steps_per_second": (n * nsteps / seconds) if seconds > 0 else None,
+        "lossless": lossless, "energy_relative_drift": drift, "energy_balance_residual": balance,
+        "magran_version": version,
+    }
+    return Result(ds, summary, system)
+
+
+def _run_exact(system: System, q, v, dt, nsteps, record_every, rec_idx, dcode, dpar, dtt, dtu):
+    """Matrix-exponential propagator of the linear system with piecewise-cubic input."""
+    n = system.n
+    if 2 * n > 4000:
+        raise ValueError(f"simulate.integrator = 'exact' builds a dense {2 * n}x{2 * n} propagator; this system has {n} DOFs "
+                         f"(limit 2000): use verlet or rk4")
+    t0 = _time.perf_counter()
+    Kd = system.K.toarray()
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -system.minv[:, None] * Kd
+    A[n:, n:] = -np.diag(system.gamma)
+    beta = np.concatenate([np.zeros(n), system.minv * system.b])
+    # exp([[A h, h beta e1^T], [0, J]]), J the 4x4 shift: columns k = h phi_(k+1)(A h) beta
+    M = np.zeros((2 * n + 4, 2 * n + 4))
+    M[:2 * n, :2 * n] = A * dt
+    M[:2 * n, 2 * n] = beta * dt
+    for k in range(3):
+        M[2 * n + k, 2 * n + k + 1] = 1.0
+    E = sla.expm(M)
+    Phi = np.ascontiguousarray(E[:2 * n, :2 * n])
+    P = np.ascontiguousarray(E[:2 * n, 2 * n:] * np.array([1.0, 1.0, 2.0, 6.0]))
+    tn = np.arange(3 * nsteps + 1) * (dt / 3.0)
+    u_nodes = _k.drive_values(dcode, dpar, dtt, dtu, tn)
+    nsamp = nsteps // record_every + 1
+    full = nsamp * 2 * n <= 5e7
+    ridx = np.arange(2 * n, dtype=np.int64) if full else np.concatenate([rec_idx, n + rec_idx]).astype(np.int64)
+    z_rec = np.zeros((nsamp, ridx.size))
+    z = np.concatenate([q, v])
+    status, done = _k.propagate_linear(z, Phi, P, u_nodes, record_every, nsteps, ridx, z_rec)
+    seconds = _time.perf_counter() - t0
+    if status != _k.OK:
+        raise NumericalInstabilityError(f"exact: the state became NaN/infinite at step {done}")
+    e_rec = np.full((nsamp, 4), np.nan)
+    e_rec[:, 3] = u_nodes[::3][::record_every][:nsamp]
+    if full:
+        qq, vv = z_rec[:, :n], z_rec[:, n:]
+        e_rec[:, 0] = system.energy(qq.T, vv.T)
+        return qq[:, rec_idx], vv[:, rec_idx], e_rec, seconds, "expm"
+    return z_rec[:, :rec_idx.size], z_rec[:, rec_idx.size:], e_rec, seconds, "expm"
+
+
+def _run_dop853(system: System, q, v, dt, nsteps, record_every, rec_idx, drive, rtol, amp, f_max, w):
+    """scipy ``solve_ivp`` DOP853 on the same equations (NumPy right-hand side): the reference."""
+    from scipy.integrate import solve_ivp
+
+    n = system.n
+    nsamp = nsteps // record_every + 1
+    t_eval = np.arange(nsamp) * dt * record_every
+    T = nsteps * dt
+    t_eval[-1] = min(t_eval[-1], T)
+    if drive is None:
+        u_of = lambda t: 0.0  # noqa: E731
+    else:
+        code, par = int(drive.code), np.asarray(drive.params, dtype=float)
+        tt, tu = (np.ascontiguousarray(a, dtype=float) for a in drive.table)
+        u_of = lambda t: _k.drive_value(code, par, tt, tu, t)  # noqa: E731
+        u_of(0.0)
+
+    def rhs(t, z):
+        return np.concatenate([z[n:], system.accelerations(z[:n], z[n:], u_of(t))])
+
+    z0 = np.concatenate([q, v])
+    qs = max(amp, float(np.max(np.abs(q))) if q.size else 0.0, 1e-15)
+    vs = max(qs * max(2 * math.pi * f_max, w, 1.0), float(np.max(np.abs(v))) if v.size else 0.0)
+    atol = rtol * np.concatenate([np.full(n, qs), np.full(n, vs)])
+    max_step = 1.0 / (8.0 * f_max) if f_max > 0 else np.inf
+    t0 = _time.perf_counter()
+    sol = solve_ivp(rhs, (0.0, T), z0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
+    seconds = _time.perf_counter() - t0
+    if not sol.success or not np.all(np.isfinite(sol.y)):
+        raise NumericalInstabilityError(f"dop853: solve_ivp failed ({sol.message})")
+    e_rec = np.full((nsamp, 4), np.nan)
+    e_rec[:, 0] = system.energy(sol.y[:n], sol.y[n:])
+    e_rec[:, 3] = [u_of(t) for t in t_eval]
+    return sol.y[rec_idx].T.copy(), sol.y[n + rec_idx].T.copy(), e_rec, seconds, f"solve_ivp DOP853 ({sol.nfev} rhs evaluations)"
