@@ -209,7 +209,7 @@ def plane_dispersion(cell: Network, plane: str = "sagittal", n_k: int = 2001,
     with np.errstate(divide="ignore", invalid="ignore"):
         vg = np.where(small, 0.0, num / (2.0 * np.where(small, 1.0, omega)))
     if np.any(small) and k.size > 2:
-        fd = np.gradient(omega, k, axis=0)
+        fd = np.gradient(omega, k, axis=0, edge_order=2)
         vg = np.where(small, fd, vg)
     # polarisation of surface amplitudes (u, R phi)
     comps = PLANES[plane]
@@ -370,7 +370,7 @@ def complex_band_structure(cell: Network, f_hz, plane: str = "sagittal") -> np.n
     M = np.diag(mass_vector(cell)[dofs])
     n = len(dofs)
     f_hz = np.atleast_1d(np.asarray(f_hz, dtype=float))
-    out = np.full((f_hz.size, n), np.nan + 0j)
+    out = np.full((f_hz.size, n), complex(np.nan, np.nan))
     from scipy.linalg import eig
     Z, I_ = np.zeros((n, n)), np.eye(n)
     for r, f in enumerate(f_hz):

@@ -1,0 +1,67 @@
+"""`magran dispersion`: the issue's done-when command, JSON schema, plot output, bad input.
+
+Reference for the numbers: SPEC §7 (lowest sagittal band edge ~1870 Hz and a ZGV point near
+4.5 kHz for F0 = 4 N, F = 10 N, K~_S = 2.36e6 N/m; tolerance 2 % / 2.5 %).
+"""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from pipelines.cli import main
+
+
+def run_cli(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_done_when_command(capsys):
+    code, out, _ = run_cli(capsys, "dispersion", "--F0", "4", "--F", "10", "--Ks-substrate", "2.36e6", "--json")
+    assert code == 0
+    res = json.loads(out)
+    assert set(res["stiffness"]) == {"K_N", "K_S", "K_T", "Kt_N", "Kt_S", "Kt_T"}
+    assert set(res["eta"]) == {"eta1", "eta2", "eta3", "eta4", "eta5"}
+    assert res["stiffness"]["Kt_S"] == 2.36e6
+    sag = res["planes"]["sagittal"]
+    assert set(res["planes"]) == {"sagittal", "horizontal"}
+    assert {"f_min_hz", "f_max_hz", "dominant"} <= set(sag["bands"][0])
+    assert sag["bands"][0]["f_min_hz"] == pytest.approx(1870, rel=0.02)
+    assert sag["gaps_hz"][0][0] == 0.0 and sag["gaps_hz"][0][1] == pytest.approx(1870, rel=0.02)
+    assert any(abs(z["f_hz"] - 4500) < 0.025 * 4500 and abs(z["k"] - 0.4) < 0.05 for z in sag["zgv"])
+
+
+def test_free_chain_and_plot(tmp_path, capsys):
+    png = tmp_path / "free.png"
+    code, out, _ = run_cli(capsys, "dispersion", "--F0", "1", "--free", "--plot", str(png), "--json")
+    assert code == 0 and png.stat().st_size > 10_000
+    res = json.loads(out)
+    assert res["chain"] == "free" and res["stiffness"]["Kt_S"] == 0.0
+    assert res["stiffness"]["K_N"] == pytest.approx(6.60e6, rel=1e-2)
+
+
+def test_tuning_curves(tmp_path, capsys):
+    png = tmp_path / "tuning.png"
+    code, out, _ = run_cli(capsys, "dispersion", "--F0", "1", "--tuning", "0.3:1:3", "--tuning-plot", str(png), "--json", "--nk", "101")
+    assert code == 0 and png.exists()
+    tun = json.loads(out)["tuning"]
+    edges = tun["planes"]["sagittal"]["edges"]
+    assert len(tun["F0"]) == 3 and max(e[1] for e in edges[0]) < max(e[1] for e in edges[-1])
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--F0", "-1"], "--F0"),
+    (["--F0", "0"], "--F0"),
+    (["--F0", "1", "--F", "-3"], "--F"),
+    (["--F0", "1", "--diameter", "0"], "--diameter"),
+    (["--F0", "1", "--material", "unobtainium"], "material"),
+    (["--F0", "1", "--Ks-substrate", "-5"], "--Ks-substrate"),
+])
+def test_bad_input_one_line_exit_2(argv, needle):
+    """CLI: one line on stderr naming the parameter, exit status 2, no traceback."""
+    p = subprocess.run([sys.executable, "-m", "pipelines", "dispersion", *argv], capture_output=True, text=True)
+    assert p.returncode == 2
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in p.stderr

@@ -1,0 +1,24 @@
+"""Materials catalogue: SPEC §2 values, overrides, validation."""
+import pytest
+
+from pipelines.materials import CATALOGUE, get_material
+
+
+def test_spec_values():
+    s = get_material("440C")
+    assert (s.E, s.nu, s.rho, s.mu_r) == (200e9, 0.30, 7650.0, 700.0)
+    m = get_material("ndfeb")
+    assert (m.E, m.nu, m.rho, m.mu_r, m.B_r) == (160e9, 0.24, 7600.0, 1.05, 1.32)
+    assert get_material("B2").B_r == 1.37
+    assert s.G == pytest.approx(200e9 / 2.6)
+    assert "rubber" in CATALOGUE
+
+
+def test_overrides_and_errors():
+    assert get_material("440C", E=210e9).E == 210e9
+    with pytest.raises(ValueError, match="material = 'steel42' is unknown"):
+        get_material("steel42")
+    with pytest.raises(ValueError, match="nu = 0.5"):
+        get_material("440C", nu=0.5)
+    with pytest.raises(ValueError, match="override 'youngs'"):
+        get_material("440C", youngs=1.0)
