@@ -1,0 +1,687 @@
+"""Reduced-scalar-potential magnetostatics with scikit-fem (planar, axisymmetric, 3D).
+
+Physics (SPEC §3)
+-----------------
+No free currents. With a uniform applied field ``H0 = B_applied / mu0`` the total field is
+``H = H0 - grad(phi)`` and ``B = mu0 mu_r(|H|) H + B_r`` (``B_r`` only inside magnets, along
+their polarisation; the coercivity is thus ``H_c = B_r / (mu0 mu_r)``). ``div B = 0`` with
+``phi -> 0`` at infinity gives, for every test function v,
+
+    int w mu_r grad(phi) . grad(v) dx = int w [B_r / mu0 + (mu_r - 1) H0] . grad(v) dx
+
+(the ``- H0`` of the air has been cancelled against ``int H0 . grad v = 0``), with weight
+``w = 1`` (planar, 3D) or ``w = r`` (axisymmetric; the radial coordinate, not the axial one).
+The unknown ``phi`` is in amperes.
+
+Open boundary (``boundary=``)
+-----------------------------
+``"dirichlet"``  truncation, ``phi = 0`` on the air ball of radius R (error ~ (size/R)^3);
+``"robin"``      first-order asymptotic condition ``d(phi)/dn + k phi / R = 0`` (k = 2 in 3D
+                 and axisym: a dipole phi ~ 1/rho^2; k = 1 in planar: phi ~ 1/rho);
+``"kelvin"``     exact: the exterior |x - c| > R is mapped by the inversion
+                 x' = c + R^2 (x - c)/|x - c|^2 onto a second ball (mesh region ``"kelvin"``,
+                 see :mod:`meshes.builders`), where the exterior Dirichlet energy becomes
+                 ``int lambda^(d-2) |grad' phi|^2 dx'`` with ``lambda = R^2 / |x' - c|^2``
+                 (d = 3; the axisymmetric weight is ``r' lambda``; in planar it is 1: the 2D
+                 Laplacian is conformally invariant). The image of infinity, the ball's centre
+                 node, carries ``phi = 0``. [Freeman & Lowther, IEEE Trans. Magn. 25 (1989) 4135;
+                 Imhoff et al., IEEE Trans. Magn. 26 (1990) 1659.]
+
+Solvers: 2D sparse direct (SuperLU); 3D conjugate gradients preconditioned by smoothed-aggregation
+algebraic multigrid (pyamg) with the relative residual ``||b - A x|| / ||b||`` reported and a
+``ConvergenceError`` if it is not reached. Nonlinear soft bodies (``mu_r`` an object with a
+vectorised ``mu_r(H)``, H in A/m) are solved by Newton's method with the differential
+permeability tensor ``mu_r I + mu_r'(|H|) H H^T / |H|`` and a backtracking line search.
+
+Interface (stable; used by the force stage)
+-------------------------------------------
+``PermanentMagnet(remanence, mu_r=1.05)``  remanence vector B_r (T, thesis coordinates, shape (3,)).
+``SoftMagnetic(mu_r)``                      float > 0 or any object with ``mu_r(H) -> ndarray``.
+``solve_field(scene_mesh, materials, *, B_applied=(0,0,0), order=2, boundary=None, solver="auto",
+tol=1e-10, nonlinear_tol=1e-8, max_iterations=40) -> FieldSolution``
+``solve_scene(bodies, materials, *, model="auto", resolution=1.0, boundary="kelvin", order=2,
+B_applied=(0,0,0), outer_radius=None, **solver_kw) -> FieldSolution`` (meshes, then solves)
+``choose_model(bodies, materials, B_applied) -> (model, reason)``
+
+``FieldSolution`` attributes: ``model`` ("planar" | "axisym" | "3d"), ``scene`` (the
+:class:`meshes.builders.SceneMesh`), ``mesh``, ``basis`` (scikit-fem CellBasis on the whole mesh),
+``potential`` (phi, A, shape (basis.N,)), ``mu_r_elements`` (ne,), ``mu_r_quadrature`` (ne, nqp),
+``regions`` (name -> element indices), ``B_applied`` (3,), ``reason``, ``info`` (dofs, seconds,
+solver, residual, iterations, boundary). Methods:
+
+* ``B(points)``, ``H(points)``: points (n, 3) thesis coordinates (m) -> (n, 3) T / A/m;
+* ``B_model_at_quadrature(elements=None, intorder=None) -> (basis_e, B)``: a CellBasis on the
+  chosen elements and B at its quadrature points in MODEL coordinates, shape (dim, ne, nqp)
+  (planar (Bx, By); axisym (B_r, B_z) with z = thesis y; 3D (Bx, By, Bz)). ``basis_e.dx`` holds
+  the quadrature weights WITHOUT the axisymmetric factor 2 pi r;
+* ``H_model_at_quadrature`` likewise; ``mu_r_at(elements, H_magnitude)``;
+* ``B_on_line(start, end, n)`` and ``B_on_plane(origin, u, v, nu, nv)``.
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.constants import mu_0 as MU0
+
+from meshes.builders import SceneMesh, build_mesh
+from meshes.geometry import Cuboid, Cylinder, Rectangle, Sphere
+
+__all__ = ["MU0", "ConvergenceError", "PermanentMagnet", "SoftMagnetic", "FieldSolution",
+           "solve_field", "solve_scene", "choose_model", "BOUNDARIES"]
+
+BOUNDARIES = ("dirichlet", "robin", "kelvin")
+REMANENCE_WARNING = 1.6  # T; sintered NdFeB tops out near 1.5 T
+
+
+class ConvergenceError(ArithmeticError):
+    """A linear or nonlinear solve did not reach its tolerance; ``residual`` holds what it reached."""
+
+    def __init__(self, message, residual=float("nan")):
+        super().__init__(message)
+        self.residual = residual
+
+
+@dataclass(frozen=True)
+class PermanentMagnet:
+    """Linear permanent magnet: ``B = mu0 mu_r H + B_r`` with remanence vector B_r (T, shape (3,))."""
+
+    remanence: tuple
+    mu_r: float = 1.05
+    name: str = "magnet"
+
+    def __post_init__(self):
+        br = np.asarray(self.remanence, float).reshape(-1)
+        if br.size != 3 or not np.all(np.isfinite(br)):
+            raise ValueError(f"magnet {self.name!r}: remanence = {self.remanence!r} must be a 3-vector in T")
+        if np.linalg.norm(br) == 0:
+            raise ValueError(f"magnet {self.name!r}: remanence is zero; a magnet needs a polarisation (axis and B_r > 0)")
+        if not (np.isfinite(self.mu_r) and self.mu_r > 0):
+            raise ValueError(f"magnet {self.name!r}: mu_r = {self.mu_r!r}; relative permeability must be > 0")
+        if np.linalg.norm(br) > REMANENCE_WARNING:
+            warnings.warn(f"magnet {self.name!r}: remanence {np.linalg.norm(br):.3g} T exceeds {REMANENCE_WARNING} T "
+                          "(above any commercial NdFeB grade)", stacklevel=2)
+        object.__setattr__(self, "remanence", tuple(float(x) for x in br))
+        object.__setattr__(self, "mu_r", float(self.mu_r))
+
+
+@dataclass(frozen=True)
+class SoftMagnetic:
+    """Soft magnetic body: ``mu_r`` a float (linear) or an object with vectorised ``mu_r(H)`` (H in A/m)."""
+
+    mu_r: Any = 700.0
+    name: str = "bead"
+
+    def __post_init__(self):
+        if hasattr(self.mu_r, "mu_r"):
+            test = np.asarray(self.mu_r.mu_r(np.array([0.0, 1e3, 1e5, 1e7])), float)
+            if test.shape != (4,) or not np.all(np.isfinite(test)) or np.any(test <= 0):
+                raise ValueError(f"body {self.name!r}: B-H law {self.mu_r!r} must return finite mu_r > 0 for H >= 0, vectorised")
+            return
+        try:
+            m = float(self.mu_r)
+        except (TypeError, ValueError):
+            raise ValueError(f"body {self.name!r}: mu_r = {self.mu_r!r} must be a number > 0 or a B-H law with mu_r(H)") from None
+        if not (np.isfinite(m) and m > 0):
+            raise ValueError(f"body {self.name!r}: mu_r = {self.mu_r!r}; relative permeability must be > 0")
+        object.__setattr__(self, "mu_r", m)
+
+    @property
+    def nonlinear(self) -> bool:
+        return hasattr(self.mu_r, "mu_r")
+
+
+def _as_material(name, m):
+    if isinstance(m, (PermanentMagnet, SoftMagnetic)):
+        return m
+    if isinstance(m, (int, float)) or hasattr(m, "mu_r"):
+        return SoftMagnetic(m, name=name)
+    raise ValueError(f"material of {name!r}: {m!r} is neither PermanentMagnet, SoftMagnetic nor a mu_r")
+
+
+# --------------------------------------------------------------------------- model choice
+def choose_model(bodies, materials, B_applied=(0.0, 0.0, 0.0)) -> tuple[str, str]:
+    """Cheapest model exact for the scene: ``("axisym", why)`` or ``("3d", why)``.
+
+    Axisymmetric when every body is a sphere or a y-axis cylinder centred on one vertical
+    line, every remanence is along y and the applied field is along y; 3D otherwise.
+    Planar is never chosen automatically (it describes infinitely long bodies).
+    """
+    bodies = list(bodies)
+    if any(isinstance(b, Rectangle) for b in bodies):
+        return "planar", "the scene contains planar rectangles (infinitely long bodies)"
+    Ba = np.asarray(B_applied, float)
+    axis = None
+    for b in bodies:
+        if isinstance(b, Cuboid):
+            return "3d", f"body {b.name!r} is a cuboid (not axisymmetric)"
+        if isinstance(b, Cylinder) and abs(abs(b.axis[1]) - 1) > 1e-9:
+            return "3d", f"cylinder {b.name!r} is not vertical (axis {b.axis})"
+        xz = np.array([b.center[0], b.center[2]])
+        if axis is None:
+            axis = xz
+        elif np.linalg.norm(xz - axis) > 1e-9 * b.min_dimension:
+            return "3d", f"body {b.name!r} is off the vertical axis through x={axis[0]:g}, z={axis[1]:g} m"
+        m = materials.get(b.name)
+        if isinstance(m, PermanentMagnet):
+            br = np.asarray(m.remanence)
+            if np.hypot(br[0], br[2]) > 1e-9 * np.linalg.norm(br):
+                return "3d", f"magnet {b.name!r} is not polarised along the vertical axis"
+    if np.hypot(Ba[0], Ba[2]) > 1e-12:
+        return "3d", "the applied field is not vertical"
+    return "axisym", (f"all {len(bodies)} bodies lie on the vertical axis x={axis[0]:g}, z={axis[1]:g} m with "
+                      "vertical polarisation and applied field: axisymmetric (r, y) model is exact")
+
+
+def _to_model_vector(v, model, what):
+    v = np.asarray(v, float)
+    if model == "3d":
+        return v.copy()
+    if model == "planar":
+        if abs(v[2]) > 1e-12 * max(1e-300, np.linalg.norm(v)) and abs(v[2]) > 0:
+            raise ValueError(f"{what} = {tuple(v)} has a z component; the planar model has fields in (x, y) only")
+        return v[:2].copy()
+    if np.hypot(v[0], v[2]) > 1e-9 * max(np.linalg.norm(v), 1e-300):
+        raise ValueError(f"{what} = {tuple(v)} is not along the vertical axis y; the axisym model needs axial vectors")
+    return np.array([0.0, v[1]])
+
+
+# --------------------------------------------------------------------------- forms
+def _forms():
+    from skfem import BilinearForm, LinearForm
+    from skfem.helpers import dot, grad
+
+    @BilinearForm
+    def stiffness(u, v, w):
+        return w.mu * w.wt * dot(grad(u), grad(v))
+
+    @BilinearForm
+    def stiffness_aniso(u, v, w):
+        gu, gv = grad(u), grad(v)
+        return w.wt * (w.mu * dot(gu, gv) + w.c * dot(w.Hv, gu) * dot(w.Hv, gv))
+
+    @LinearForm
+    def source(v, w):
+        return w.wt * dot(w.s, grad(v))
+
+    @BilinearForm
+    def robin(u, v, w):
+        wt = w.x[0] if w.axisym else 1.0
+        return w.k * wt * u * v
+
+    return stiffness, stiffness_aniso, source, robin
+
+
+def _element(mesh, order):
+    from skfem import ElementTetP1, ElementTetP2, ElementTriP1, ElementTriP2
+
+    if order not in (1, 2):
+        raise ValueError(f"order = {order!r}; element order must be 1 or 2")
+    if mesh.p.shape[0] == 2:
+        return ElementTriP1() if order == 1 else ElementTriP2()
+    return ElementTetP1() if order == 1 else ElementTetP2()
+
+
+def _linear_solve(A, b, solver, tol, maxiter=500):
+    """Solve the SPD system; returns (x, relative residual, solver used, iterations)."""
+    import scipy.sparse.linalg as spla
+
+    nb = np.linalg.norm(b)
+    if nb == 0:
+        return np.zeros_like(b), 0.0, solver, 0
+    if solver == "direct":
+        x = spla.spsolve(A.tocsc(), b)
+        it = 1
+    elif solver == "amg":
+        import pyamg
+
+        ml = pyamg.smoothed_aggregation_solver(A.tocsr(), symmetry="hermitian", max_coarse=500)
+        res = []
+        x = ml.solve(b, tol=tol, accel="cg", maxiter=maxiter, residuals=res)
+        it = len(res)
+    elif solver == "cg":  # Jacobi-preconditioned CG: the naive alternative, for benchmarks
+        d = A.diagonal()
+        M = sp.diags(1.0 / d)
+        it_box = [0]
+
+        def cb(_):
+            it_box[0] += 1
+
+        x, _ = spla.cg(A, b, rtol=tol, maxiter=maxiter * 20, M=M, callback=cb)
+        it = it_box[0]
+    else:
+        raise ValueError(f"solver = {solver!r}; choose auto, direct, amg or cg")
+    rel = float(np.linalg.norm(b - A @ x) / nb)
+    if not np.all(np.isfinite(x)) or not np.isfinite(rel):
+        raise ConvergenceError(f"linear solver {solver!r} produced NaN/inf (residual {rel:.3g})", rel)
+    if rel > max(100 * tol, 1e-8):
+        raise ConvergenceError(f"linear solver {solver!r} did not converge: relative residual {rel:.3g} "
+                               f"after {it} iterations (tolerance {tol:.1e})", rel)
+    return x, rel, solver, it
+
+
+# --------------------------------------------------------------------------- solution
+@dataclass
+class FieldSolution:
+    """Magnetostatic field of a meshed scene (see module docstring for the interface)."""
+
+    model: str
+    scene: SceneMesh
+    basis: Any
+    potential: np.ndarray
+    mu_r_elements: np.ndarray
+    mu_r_quadrature: np.ndarray
+    B_applied: np.ndarray
+    materials: dict
+    reason: str = ""
+    info: dict = field(default_factory=dict)
+
+    # convenience views
+    @property
+    def mesh(self):
+        return self.scene.mesh
+
+    @property
+    def regions(self) -> dict:
+        return self.scene.regions
+
+    @property
+    def dofs(self) -> int:
+        return int(self.basis.N)
+
+    @property
+    def H_applied_model(self) -> np.ndarray:
+        return _to_model_vector(self.B_applied, self.model, "B_applied") / MU0
+
+    def _element_material_arrays(self):
+        ne = self.mesh.t.shape[1]
+        dim = self.mesh.p.shape[0]
+        br = np.zeros((dim, ne))
+        law = {}
+        for name, m in self.materials.items():
+            idx = self.regions[name]
+            if isinstance(m, PermanentMagnet):
+                br[:, idx] = _to_model_vector(m.remanence, self.model, f"{name}.remanence")[:, None]
+            elif m.nonlinear:
+                law[name] = m.mu_r
+        return br, law
+
+    def mu_r_at(self, elements, H_magnitude):
+        """Relative permeability on ``elements`` (ne,) at field magnitudes ``H_magnitude`` (ne, nqp), A/m."""
+        elements = np.asarray(elements)
+        mu = np.repeat(self.mu_r_elements[elements][:, None], np.shape(H_magnitude)[1], axis=1)
+        for name, m in self.materials.items():
+            if isinstance(m, SoftMagnetic) and m.nonlinear:
+                sel = np.isin(elements, self.regions[name])
+                if sel.any():
+                    mu[sel] = np.asarray(m.mu_r.mu_r(np.asarray(H_magnitude)[sel].ravel()), float).reshape(mu[sel].shape)
+        return mu
+
+    def H_model_at_quadrature(self, elements=None, intorder=None):
+        """CellBasis on ``elements`` and H (A/m) at its quadrature points, model coordinates (dim, ne, nqp)."""
+        from skfem import Basis
+
+        el = np.arange(self.mesh.t.shape[1]) if elements is None else np.asarray(elements)
+        kw = {"intorder": intorder} if intorder is not None else {"intorder": self.basis.intorder}
+        be = Basis(self.mesh, self.basis.elem, elements=el, **kw)
+        g = be.interpolate(self.potential).grad
+        H = self.H_applied_model[:, None, None] - g
+        return be, H
+
+    def B_model_at_quadrature(self, elements=None, intorder=None):
+        """CellBasis on ``elements`` and B (T) at its quadrature points, model coordinates (dim, ne, nqp)."""
+        be, H = self.H_model_at_quadrature(elements, intorder)
+        el = be.tind
+        mu = self.mu_r_at(el, np.linalg.norm(H, axis=0))
+        br, _ = self._element_material_arrays()
+        B = MU0 * mu[None] * H + br[:, el][:, :, None]
+        return be, B
+
+    # ---- point evaluation
+    def _locator(self):
+        if getattr(self, "_loc", None) is None:
+            from scipy.spatial import cKDTree
+
+            mesh = self.mesh
+            el = self.scene.physical_elements
+            A = mesh.mapping().A[:, :, el]  # (dim, dim, ne)
+            b = mesh.mapping().b[:, el]
+            Ainv = np.linalg.inv(np.moveaxis(A, 2, 0))  # (ne, dim, dim)
+            cent = mesh.p[:, mesh.t[:, el]].mean(axis=1).T
+            self._loc = (el, Ainv, b, cKDTree(cent))
+        return self._loc
+
+    def _find(self, X):
+        """Model points (dim, n) -> (element index, reference coordinates (dim, n))."""
+        el, Ainv, b, tree = self._locator()
+        dim, n = X.shape
+        k = min(24, el.size)
+        _, cand = tree.query(X.T, k=k)
+        cand = np.atleast_2d(cand)
+        found = np.full(n, -1)
+        ref = np.zeros((dim, n))
+        tol = 1e-9
+        for j in range(k):
+            todo = found < 0
+            if not todo.any():
+                break
+            c = cand[todo, j]
+            loc = np.einsum("nij,jn->in", Ainv[c], X[:, todo] - b[:, c])
+            ok = np.all(loc >= -tol, axis=0) & (loc.sum(axis=0) <= 1 + tol)
+            ids = np.nonzero(todo)[0][ok]
+            found[ids] = c[ok]
+            ref[:, ids] = loc[:, ok]
+        for i in np.nonzero(found < 0)[0]:  # rare: brute force over every physical element
+            loc = np.einsum("nij,jn->in", Ainv, X[:, [i]] - b)
+            ok = np.nonzero(np.all(loc >= -1e-7, axis=0) & (loc.sum(axis=0) <= 1 + 1e-7))[0]
+            if ok.size == 0:
+                raise ValueError(f"point {tuple(X[:, i])} (model coordinates) lies outside the meshed air ball "
+                                 f"(radius {self.scene.outer_radius:.4g} m); move it or enlarge outer_radius")
+            found[i] = ok[0]
+            ref[:, i] = loc[:, ok[0]]
+        return el[found], ref
+
+    def _H_model_points(self, X):
+        e, ref = self._find(X)
+        elem = self.basis.elem
+        Ainv = np.linalg.inv(np.moveaxis(self.mesh.mapping().A[:, :, e], 2, 0))
+        g = np.zeros_like(X)
+        edofs = self.basis.element_dofs
+        for i in range(edofs.shape[0]):
+            _, dphi = elem.lbasis(ref, i)
+            gi = np.einsum("nji,jn->in", Ainv, dphi)  # inverse-transpose Jacobian
+            g += self.potential[edofs[i, e]] * gi
+        H = self.H_applied_model[:, None] - g
+        return e, H
+
+    def _model_to_thesis(self, V, P):
+        if self.model == "3d":
+            return V.T.copy()
+        if self.model == "planar":
+            return np.column_stack([V[0], V[1], np.zeros(V.shape[1])])
+        x0, z0 = self.scene.axis_origin
+        dx, dz = P[:, 0] - x0, P[:, 2] - z0
+        r = np.hypot(dx, dz)
+        safe = np.where(r > 0, r, 1.0)
+        er_x, er_z = np.where(r > 0, dx / safe, 1.0), np.where(r > 0, dz / safe, 0.0)
+        return np.column_stack([V[0] * er_x, V[1], V[0] * er_z])
+
+    def H(self, points) -> np.ndarray:
+        """Magnetic field H (A/m), shape (n, 3), at thesis points (n, 3) in m."""
+        P = np.atleast_2d(np.asarray(points, float))
+        X = self.scene.to_model_coordinates(P)
+        _, H = self._H_model_points(X)
+        return self._model_to_thesis(H, P)
+
+    def B(self, points) -> np.ndarray:
+        """Flux density B (T), shape (n, 3), at thesis points (n, 3) in m (Bz = 0 in planar)."""
+        P = np.atleast_2d(np.asarray(points, float))
+        X = self.scene.to_model_coordinates(P)
+        e, H = self._H_model_points(X)
+        mu = self.mu_r_at(e, np.linalg.norm(H, axis=0)[:, None])[:, 0]
+        br, _ = self._element_material_arrays()
+        B = MU0 * mu[None] * H + br[:, e]
+        return self._model_to_thesis(B, P)
+
+    def B_on_line(self, start, end, n=101):
+        """Points (n, 3) evenly spaced from ``start`` to ``end`` (m) and B there (n, 3), T."""
+        s = np.linspace(0.0, 1.0, n)[:, None]
+        P = (1 - s) * np.asarray(start, float) + s * np.asarray(end, float)
+        return P, self.B(P)
+
+    def B_on_plane(self, origin, u, v, nu=51, nv=51):
+        """Grid ``origin + a u + b v`` (a, b in [0, 1]); returns points (nv, nu, 3) and B (nv, nu, 3)."""
+        a, b = np.meshgrid(np.linspace(0, 1, nu), np.linspace(0, 1, nv))
+        P = np.asarray(origin, float) + a[..., None] * np.asarray(u, float) + b[..., None] * np.asarray(v, float)
+        return P, self.B(P.reshape(-1, 3)).reshape(P.shape)
+
+
+# --------------------------------------------------------------------------- solver
+def _weights(basis, scene, model):
+    x = basis.global_coordinates().value  # (dim, ne, nqp)
+    wt = np.ones(x.shape[1:])
+    if model == "axisym":
+        wt = wt * x[0]
+    if scene.kelvin and model != "planar":
+        k = scene.regions["kelvin"]
+        c = np.asarray(scene.center)[:, None, None]
+        rho2 = np.sum((x[:, k] - c) ** 2, axis=0)
+        wt[k] = wt[k] * scene.outer_radius**2 / rho2
+    return wt
+
+
+def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.0, 0.0, 0.0), order: int = 2,
+                boundary: str | None = None, solver: str = "auto", tol: float = 1e-10,
+                nonlinear_tol: float = 1e-8, max_iterations: int = 40, reason: str = "") -> FieldSolution:
+    """Solve the reduced-scalar-potential problem on a meshed scene.
+
+    Parameters
+    ----------
+    scene : meshes.builders.SceneMesh
+        Mesh with one region per body (``build_mesh``).
+    materials : mapping name -> PermanentMagnet | SoftMagnetic | float | B-H law
+        One entry per body region (a bare number or law means a soft body with that mu_r).
+    B_applied : array_like, shape (3,)
+        Uniform applied flux density mu0 H0 (T, thesis coordinates).
+    order : {1, 2}
+        Lagrange element order.
+    boundary : {"dirichlet", "robin", "kelvin"}, optional
+        Open-boundary treatment; default ``"kelvin"`` if the mesh has a Kelvin ball, else ``"robin"``.
+    solver : {"auto", "direct", "amg", "cg"}
+        Linear solver: auto = direct in 2D, pyamg-preconditioned CG in 3D.
+    tol : float
+        Relative residual of the iterative linear solver.
+    nonlinear_tol : float
+        Newton tolerance on the residual relative to the source vector norm.
+    max_iterations : int
+        Newton iteration limit.
+
+    Returns
+    -------
+    FieldSolution
+
+    Raises
+    ------
+    ValueError
+        Missing material, bad option, vector not representable in the model.
+    ConvergenceError
+        Linear or nonlinear iteration failed (message and ``.residual`` give the residual reached).
+    """
+    from skfem import Basis, FacetBasis, asm, condense
+
+    t0 = time.perf_counter()
+    model = scene.model
+    mesh = scene.mesh
+    if boundary is None:
+        boundary = "kelvin" if scene.kelvin else "robin"
+    if boundary not in BOUNDARIES:
+        raise ValueError(f"boundary = {boundary!r}; choose one of {', '.join(BOUNDARIES)}")
+    if boundary == "kelvin" and not scene.kelvin:
+        raise ValueError("boundary = 'kelvin' needs a mesh built with kelvin=True")
+    if boundary != "kelvin" and scene.kelvin:
+        raise ValueError(f"boundary = {boundary!r} on a mesh with a Kelvin ball; build it with kelvin=False")
+    if solver == "auto":
+        solver = "direct" if model != "3d" else "amg"
+    bodies = [n for n in scene.regions if n not in ("air", "kelvin")]
+    mats = {}
+    for n in bodies:
+        if n not in materials:
+            raise ValueError(f"no material given for body {n!r}")
+        mats[n] = _as_material(n, materials[n])
+    extra = set(materials) - set(bodies)
+    if extra:
+        raise ValueError(f"materials given for unknown bodies: {', '.join(sorted(extra))}")
+    Ba = np.asarray(B_applied, float).reshape(-1)
+    if Ba.size != 3 or not np.all(np.isfinite(Ba)):
+        raise ValueError(f"B_applied = {B_applied!r} must be 3 finite numbers (T)")
+    H0 = _to_model_vector(Ba, model, "B_applied") / MU0
+
+    elem = _element(mesh, order)
+    basis = Basis(mesh, elem, intorder=2 * order)
+    ne, nqp = basis.nelems, basis.X.shape[1]
+    dim = mesh.p.shape[0]
+    wt = _weights(basis, scene, model)
+    mu_el = np.ones(ne)
+    src = np.zeros((dim, ne))
+    nl = {}
+    for n, m in mats.items():
+        idx = scene.regions[n]
+        if isinstance(m, PermanentMagnet):
+            mu_el[idx] = m.mu_r
+            src[:, idx] += (_to_model_vector(m.remanence, model, f"{n}.remanence") / MU0 + (m.mu_r - 1) * H0)[:, None]
+        elif m.nonlinear:
+            nl[n] = (idx, m.mu_r)
+        else:
+            mu_el[idx] = m.mu_r
+            src[:, idx] += ((m.mu_r - 1) * H0)[:, None]
+    mu_q = np.repeat(mu_el[:, None], nqp, axis=1)
+    stiffness, stiffness_aniso, source, robin = _forms()
+
+    # boundary terms and constrained dofs
+    A_rob = None
+    D = np.zeros(0, dtype=np.int64)
+    if boundary == "robin":
+        fb = FacetBasis(mesh, elem, facets=scene.boundaries["outer"], intorder=2 * order + 1)
+        k = (1.0 if model == "planar" else 2.0) / scene.outer_radius
+        A_rob = asm(robin, fb, k=k, axisym=(model == "axisym"))
+    elif boundary == "dirichlet":
+        D = basis.get_dofs(facets=scene.boundaries["outer"]).all()
+    else:
+        D = np.atleast_1d(basis.nodal_dofs[0, scene.kelvin_center_node])
+
+    def assemble(mu, c=None, Hv=None):
+        if c is None:
+            A = asm(stiffness, basis, mu=mu, wt=wt)
+        else:
+            A = asm(stiffness_aniso, basis, mu=mu, wt=wt, c=c, Hv=Hv)
+        return A + A_rob if A_rob is not None else A
+
+    def rhs(s_q):
+        return asm(source, basis, s=s_q, wt=wt)
+
+    def sub_solve(A, b, x0):
+        AI, bI, _, I = condense(A, b, x=np.zeros(basis.N), D=D)
+        xI, rel, used, it = _linear_solve(AI, bI, solver, tol)
+        x = x0.copy() if x0 is not None else np.zeros(basis.N)
+        x[I] = xI
+        x[D] = 0.0
+        return x, rel, it
+
+    s_lin = np.repeat(src[:, :, None], nqp, axis=2)
+    info = {"boundary": boundary, "solver": solver, "order": order, "dofs": int(basis.N)}
+    if not nl:
+        A = assemble(mu_q)
+        b = rhs(s_lin)
+        phi, rel, it = sub_solve(A, b, None)
+        info.update(residual=rel, iterations=it, nonlinear_iterations=0)
+    else:
+        phi, info_nl = _newton(basis, nl, mu_q, src, H0, assemble, rhs, sub_solve, D, nonlinear_tol, max_iterations)
+        info.update(info_nl)
+        mu_q = info_nl.pop("mu_q")
+        info.pop("mu_q", None)
+    if not np.all(np.isfinite(phi)):
+        raise ConvergenceError("the field solution contains NaN/inf")
+    info["seconds"] = time.perf_counter() - t0
+    mu_el_out = mu_q.mean(axis=1)
+    return FieldSolution(model=model, scene=scene, basis=basis, potential=phi, mu_r_elements=mu_el_out,
+                         mu_r_quadrature=mu_q, B_applied=Ba, materials=mats, reason=reason, info=info)
+
+
+def _newton(basis, nl, mu_q, src, H0, assemble, rhs, sub_solve, D, tol, max_iterations):
+    """Newton iteration for soft bodies with a field-dependent mu_r(|H|)."""
+    nqp = mu_q.shape[1]
+    mu_q = mu_q.copy()
+
+    def material_state(phi):
+        g = basis.interpolate(phi).grad  # (dim, ne, nqp)
+        H = H0[:, None, None] - g
+        Hn = np.linalg.norm(H, axis=0)
+        mu = mu_q.copy()
+        c = np.zeros_like(mu)
+        for idx, law in nl.values():
+            h = Hn[idx]
+            m = np.asarray(law.mu_r(h.ravel()), float).reshape(h.shape)
+            eps = 1e-4
+            hp, hm = h * (1 + eps), h * (1 - eps)
+            dmu = (np.asarray(law.mu_r(hp.ravel()), float) - np.asarray(law.mu_r(hm.ravel()), float)).reshape(h.shape)
+            dmu = np.where(h > 0, dmu / np.where(h > 0, 2 * eps * h, 1.0), 0.0)
+            mu[idx] = m
+            c[idx] = np.where(h > 0, dmu / np.where(h > 0, h, 1.0), 0.0)
+        return g, H, mu, c
+
+    def residual(phi):
+        g, H, mu, c = material_state(phi)
+        # F = int w [mu grad(phi) - (mu - 1) H0 - B_r/mu0] . grad v  (+ Robin term)
+        s = (mu - 1.0)[None] * H0[:, None, None] + np.repeat(src_br[:, :, None], nqp, axis=2)
+        Fv = assemble(mu) @ phi - rhs(s)
+        Fv[D] = 0.0
+        return Fv, g, H, mu, c
+
+    # B_r / mu0 part of the source (src also holds (mu-1) H0 for linear bodies, which residual recomputes)
+    src_br = src - (mu_q.mean(axis=1) - 1.0)[None] * H0[:, None]
+    for idx, law in nl.values():
+        src_br[:, idx] = 0.0
+    # start from the linear solution with the initial permeability mu_r(|H0|)
+    for idx, law in nl.values():
+        mu_q[idx] = float(np.asarray(law.mu_r(np.array([np.linalg.norm(H0)])))[0])
+    s0 = (mu_q - 1.0)[None] * H0[:, None, None] + np.repeat(src_br[:, :, None], nqp, axis=2)
+    phi, _, _ = sub_solve(assemble(mu_q), rhs(s0), None)
+    scale = max(np.linalg.norm(rhs(s0)), 1e-300)
+    Fv, g, H, mu, c = residual(phi)
+    res = np.linalg.norm(Fv) / scale
+    history = [res]
+    for it in range(1, max_iterations + 1):
+        if res < tol:
+            break
+        J = assemble(mu, c=c, Hv=H)
+        delta, _, _ = sub_solve(J, -Fv, None)
+        alpha = 1.0
+        for _ in range(12):
+            trial = phi + alpha * delta
+            Ft, gt, Ht, mut, ct = residual(trial)
+            rt = np.linalg.norm(Ft) / scale
+            if np.isfinite(rt) and rt < (1 - 1e-4 * alpha) * res:
+                break
+            alpha *= 0.5
+        else:
+            raise ConvergenceError(f"Newton line search failed at iteration {it}: relative residual {res:.3g} "
+                                   f"(tolerance {tol:.1e})", res)
+        phi, Fv, g, H, mu, c, res = trial, Ft, gt, Ht, mut, ct, rt
+        history.append(res)
+    else:
+        if res >= tol:
+            raise ConvergenceError(f"Newton iteration did not converge in {max_iterations} iterations: relative "
+                                   f"residual {res:.3g} (tolerance {tol:.1e})", res)
+    return phi, {"residual_nonlinear": res, "nonlinear_iterations": len(history) - 1,
+                 "residual_history": history, "residual": res, "iterations": len(history) - 1, "mu_q": mu}
+
+
+def solve_scene(bodies, materials, *, model: str = "auto", resolution: float = 1.0, boundary: str = "kelvin",
+                order: int = 2, B_applied=(0.0, 0.0, 0.0), outer_radius=None, center=None,
+                **solver_kw) -> FieldSolution:
+    """Mesh ``bodies`` for ``model`` (``"auto"``: :func:`choose_model`) and solve; returns a FieldSolution.
+
+    ``info["mesh_seconds"]`` holds the meshing time, ``info["seconds"]`` the assembly+solve time.
+    """
+    bodies = list(bodies)
+    mats = {b.name: _as_material(b.name, materials[b.name]) if b.name in materials else None for b in bodies}
+    missing = [k for k, v in mats.items() if v is None]
+    if missing:
+        raise ValueError(f"no material given for body {missing[0]!r}")
+    if model == "auto":
+        model, reason = choose_model(bodies, mats, B_applied)
+    else:
+        reason = f"dimension = {model!r} requested"
+    if boundary not in BOUNDARIES:
+        raise ValueError(f"boundary = {boundary!r}; choose one of {', '.join(BOUNDARIES)}")
+    t0 = time.perf_counter()
+    scene = build_mesh(bodies, model, resolution=resolution, kelvin=(boundary == "kelvin"),
+                       outer_radius=outer_radius, center=center)
+    tm = time.perf_counter() - t0
+    sol = solve_field(scene, mats, B_applied=B_applied, order=order, boundary=boundary, reason=reason, **solver_kw)
+    sol.info["mesh_seconds"] = tm
+    return sol

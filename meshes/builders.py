@@ -1,0 +1,587 @@
+"""gmsh builders: bodies -> conformal simplex mesh with region tags -> scikit-fem mesh.
+
+One entry point, :func:`build_mesh`, for the three models of the magnetostatic stage:
+
+``"planar"``  mesh coordinates (x, y) = thesis (x, y); bodies are infinitely long along z
+              (cylinder/cuboid -> its (x, y) cross-section rectangle, sphere -> disc).
+``"axisym"``  mesh coordinates (r, z) with r >= 0 the distance from the common vertical axis
+              and z = thesis y; every body must sit on that axis (cylinders with axis along y,
+              spheres centred on it).
+``"3d"``      mesh coordinates = thesis (x, y, z); tetrahedra.
+
+The bodies are fused with the air ball by an OCC ``fragment``, so touching bodies share
+their contact (a vertex, edge or face of the mesh): spheres are assembled from eight octants
+so that their six axis points (+-x, +-y, +-z from the centre) are mesh vertices, which makes
+bead-bead contacts along a coordinate axis and bead-on-magnet contacts conformal in 3D.
+Overlaps beyond touching are detected from the fragment map (a piece owned by two bodies) and
+rejected.
+
+Sizes are controlled by ONE dimensionless ``resolution`` (1 = default, 2 = twice finer):
+``h_body = L_min / (4 resolution)`` on and inside the bodies (``L_min`` = smallest body
+dimension), ``h_contact = h_body / 8`` at contact points and ``min(h_body, max(gap/2, h_contact))``
+in gaps narrower than ``h_body``; the size grows linearly (slope ``grading`` = 0.3) with the
+distance from those features up to ``h_far`` = outer radius / (6 resolution) at the outer boundary.
+
+Open boundary
+-------------
+The air is a ball (a disc in 2D, a half-disc in axisym) of radius ``outer_radius`` centred at
+``center`` (default: centre of the bodies' bounding box). With ``kelvin=True`` a second ball
+of the same radius is meshed with its surface nodes identical to the outer surface of the air
+ball; it is then moved ON TOP of the air ball and its surface nodes merged with the air's, so
+the two balls form one connected mesh (region ``"kelvin"``) whose elements overlap the
+physical ones geometrically but only couple through the shared surface. The solver gives the
+Kelvin elements the transformed weight (see :mod:`magnetics.fem`); the node at the ball's
+centre (``SceneMesh.kelvin_center_node``) is the point at infinity. Point location and
+plots use only the physical elements (``SceneMesh.physical_elements``).
+"""
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import Cuboid, Cylinder, Rectangle, Sphere, bounding_box
+
+__all__ = ["SceneMesh", "MeshError", "build_mesh", "MODELS"]
+
+MODELS = ("planar", "axisym", "3d")
+
+
+class MeshError(ValueError):
+    """gmsh could not build or mesh the scene (a ``ValueError``: the scene is the cause)."""
+
+
+@dataclass
+class SceneMesh:
+    """A meshed scene.
+
+    Attributes
+    ----------
+    model : str
+        ``"planar"``, ``"axisym"`` or ``"3d"``.
+    mesh : skfem.MeshTri | skfem.MeshTet
+        Straight-sided simplex mesh in model coordinates (see module docstring).
+    regions : dict[str, ndarray of int]
+        Region name -> element indices: one entry per body name, ``"air"`` and, with a
+        Kelvin exterior, ``"kelvin"``.
+    boundaries : dict[str, ndarray of int]
+        Facet sets: ``"outer"`` (outer air boundary, empty with Kelvin), ``"axis"`` (axisym
+        only: facets on r = 0).
+    center : ndarray, shape (dim,)
+        Centre of the air ball in model coordinates, m.
+    outer_radius : float
+        Radius of the air ball, m.
+    axis_origin : tuple(float, float)
+        Axisym only: thesis (x, z) of the symmetry axis.
+    kelvin_center_node : int or None
+        Node at the centre of the Kelvin ball (the point at infinity), or None.
+    contacts : list[tuple[str, str, ndarray]]
+        Touching body pairs and their contact point (thesis coordinates, m).
+    gaps : list[tuple[str, str, float, ndarray]]
+        Near-touching pairs (gap < body size): names, gap width (m), gap midpoint.
+    sizes : dict[str, float]
+        ``h_body``, ``h_contact``, ``h_far`` used, m.
+    bodies : tuple
+        The geometry objects meshed.
+    """
+
+    model: str
+    mesh: object
+    regions: dict
+    boundaries: dict
+    center: np.ndarray
+    outer_radius: float
+    axis_origin: tuple = (0.0, 0.0)
+    kelvin_center_node: int | None = None
+    contacts: list = field(default_factory=list)
+    gaps: list = field(default_factory=list)
+    sizes: dict = field(default_factory=dict)
+    bodies: tuple = ()
+
+    @property
+    def dim(self) -> int:
+        return self.mesh.p.shape[0]
+
+    @property
+    def kelvin(self) -> bool:
+        return "kelvin" in self.regions
+
+    @property
+    def physical_elements(self) -> np.ndarray:
+        """Indices of the elements of physical space (all but the Kelvin ball)."""
+        if not self.kelvin:
+            return np.arange(self.mesh.t.shape[1])
+        mask = np.ones(self.mesh.t.shape[1], bool)
+        mask[self.regions["kelvin"]] = False
+        return np.nonzero(mask)[0]
+
+    def to_model_coordinates(self, points) -> np.ndarray:
+        """Thesis points (n, 3) -> model coordinates (dim, n) (axisym: r, z = y)."""
+        P = np.atleast_2d(np.asarray(points, float))
+        if P.shape[-1] != 3:
+            raise ValueError(f"points must have shape (n, 3), got {P.shape}")
+        if self.model == "planar":
+            return P[:, :2].T.copy()
+        if self.model == "axisym":
+            x0, z0 = self.axis_origin
+            r = np.hypot(P[:, 0] - x0, P[:, 2] - z0)
+            return np.vstack([r, P[:, 1]])
+        return P.T.copy()
+
+    def element_region(self) -> np.ndarray:
+        """Per-element region label (str array of shape (nelements,))."""
+        lab = np.empty(self.mesh.t.shape[1], dtype=object)
+        for k, idx in self.regions.items():
+            lab[idx] = k
+        return lab
+
+    def interface_facets(self, name: str) -> np.ndarray:
+        """Facets between region ``name`` and any other region (its closed surface), indices."""
+        f2t = self.mesh.f2t
+        inside = np.zeros(self.mesh.t.shape[1] + 1, bool)
+        inside[self.regions[name]] = True
+        a, b = f2t[0], f2t[1]
+        ia = inside[a]
+        ib = np.where(b >= 0, inside[np.where(b >= 0, b, -1)], False)
+        return np.nonzero(ia ^ ib)[0]
+
+    def to_meshio(self, point_data=None, cell_data=None):
+        """Physical part of the mesh as a ``meshio.Mesh`` (3D points, region id as cell data)."""
+        import meshio
+
+        el = self.physical_elements
+        t = self.mesh.t[:, el]
+        used, inv = np.unique(t, return_inverse=True)
+        p = self.mesh.p[:, used].T
+        if p.shape[1] == 2:
+            p = np.hstack([p, np.zeros((p.shape[0], 1))])
+        names = sorted(self.regions)
+        rid = np.full(self.mesh.t.shape[1], -1)
+        for i, k in enumerate(names):
+            rid[self.regions[k]] = i
+        cd = {"region": [rid[el]]}
+        for k, v in (cell_data or {}).items():
+            cd[k] = [np.asarray(v)[el]]
+        pd = {k: np.asarray(v)[used] for k, v in (point_data or {}).items()}
+        ctype = "triangle" if self.dim == 2 else "tetra"
+        m = meshio.Mesh(p, [(ctype, inv.reshape(t.shape).T)], point_data=pd, cell_data=cd)
+        m.field_data = {k: np.array([i, self.dim]) for i, k in enumerate(names)}
+        return m
+
+
+@contextlib.contextmanager
+def _gmsh_session():
+    import gmsh
+
+    started = not gmsh.isInitialized()
+    if started:
+        gmsh.initialize(readConfigFiles=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("magran")
+    try:
+        yield gmsh
+    finally:
+        gmsh.model.remove()
+        if started:
+            gmsh.finalize()
+
+
+def _check_model_bodies(bodies, model):
+    names = [b.name for b in bodies]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise ValueError(f"body names must be unique; repeated: {', '.join(sorted(dup))}")
+    if not bodies:
+        raise ValueError("the scene has no bodies to mesh")
+    if model not in MODELS:
+        raise ValueError(f"model = {model!r}; choose one of {', '.join(MODELS)}")
+    if model == "axisym":
+        axis = None
+        for b in bodies:
+            if isinstance(b, (Cuboid, Rectangle)):
+                raise ValueError(f"body {b.name!r}: a {type(b).__name__.lower()} is not axisymmetric; use dimension = '3d' or 'planar'")
+            if isinstance(b, Cylinder) and abs(abs(b.axis[1]) - 1.0) > 1e-9:
+                raise ValueError(f"body {b.name!r}: axis = {b.axis} is not vertical (y); axisym needs cylinders along y")
+            xz = (b.center[0], b.center[2])
+            if axis is None:
+                axis = xz
+            elif np.hypot(xz[0] - axis[0], xz[1] - axis[1]) > 1e-9 * max(1.0, b.min_dimension) and \
+                    np.hypot(xz[0] - axis[0], xz[1] - axis[1]) > 1e-12:
+                raise ValueError(f"body {b.name!r}: centre {b.center} is off the common vertical axis "
+                                 f"x = {axis[0]}, z = {axis[1]}; axisym needs every body on one axis")
+        return axis
+    if model == "planar":
+        for b in bodies:
+            if isinstance(b, Cylinder) and abs(b.axis[2]) > 1e-9:
+                raise ValueError(f"body {b.name!r}: axis = {b.axis} has a z component; planar cross-sections need axes in the (x, y) plane")
+    if model == "3d":
+        for b in bodies:
+            if isinstance(b, Rectangle):
+                raise ValueError(f"body {b.name!r}: a rectangle is planar only; use a cuboid in 3D")
+    return (0.0, 0.0)
+
+
+def _add_body(occ, b, model, axis_origin):
+    """Create the OCC entities of one body; returns a list of (dim, tag)."""
+    if model == "3d":
+        c = np.asarray(b.center)
+        if isinstance(b, Cylinder):
+            a = np.asarray(b.axis)
+            base = c - 0.5 * b.height * a
+            return [(3, occ.addCylinder(*base, *(b.height * a), b.radius))]
+        if isinstance(b, Cuboid):
+            s = np.asarray(b.size)
+            return [(3, occ.addBox(*(c - s / 2), *s))]
+        if isinstance(b, Sphere):
+            # eight octants so the six axis points of the sphere are mesh vertices (conformal contacts)
+            out = []
+            r = b.radius
+            for sx in (-1, 1):
+                for sy in (-1, 1):
+                    for sz in (-1, 1):
+                        s = occ.addSphere(*c, r)
+                        lo = c + np.array([min(0, sx), min(0, sy), min(0, sz)]) * 1.01 * r
+                        box = occ.addBox(*lo, 1.01 * r, 1.01 * r, 1.01 * r)
+                        res, _ = occ.intersect([(3, s)], [(3, box)])
+                        out += res
+            return out
+        raise ValueError(f"body {b.name!r}: unsupported shape {type(b).__name__} in 3D")
+    # 2D models
+    if model == "planar":
+        x, y = b.center[0], b.center[1]
+        if isinstance(b, Sphere):
+            return [(2, occ.addDisk(x, y, 0, b.radius, b.radius))]
+        if isinstance(b, Rectangle) or isinstance(b, Cuboid):
+            w, h = b.size[0], b.size[1]
+            return [(2, occ.addRectangle(x - w / 2, y - h / 2, 0, w, h))]
+        if isinstance(b, Cylinder):
+            ang = np.arctan2(b.axis[1], b.axis[0]) - np.pi / 2  # rotate the y-aligned cross-section
+            tag = occ.addRectangle(x - b.radius, y - b.height / 2, 0, b.diameter, b.height)
+            if abs(ang) > 1e-14:
+                occ.rotate([(2, tag)], x, y, 0, 0, 0, 1, ang)
+            return [(2, tag)]
+        raise ValueError(f"body {b.name!r}: unsupported shape {type(b).__name__} in planar")
+    # axisym: (r, z) half-plane
+    zc = b.center[1]
+    if isinstance(b, Cylinder):
+        return [(2, occ.addRectangle(0.0, zc - b.height / 2, 0, b.radius, b.height))]
+    if isinstance(b, Sphere):
+        d = occ.addDisk(0.0, zc, 0, b.radius, b.radius)
+        box = occ.addRectangle(0.0, zc - 1.1 * b.radius, 0, 1.1 * b.radius, 2.2 * b.radius)
+        res, _ = occ.intersect([(2, d)], [(2, box)])
+        return res
+    raise ValueError(f"body {b.name!r}: unsupported shape {type(b).__name__} in axisym")
+
+
+def _add_ball(occ, model, c, R):
+    if model == "3d":
+        return [(3, occ.addSphere(*c, R))]
+    d = occ.addDisk(c[0], c[1], 0, R, R)
+    if model == "planar":
+        return [(2, d)]
+    box = occ.addRectangle(c[0], c[1] - 1.1 * R, 0, 1.1 * R, 2.2 * R)
+    res, _ = occ.intersect([(2, d)], [(2, box)])
+    return res
+
+
+def _point_on(gmsh, dim, tag):
+    lo, hi = gmsh.model.getParametrizationBounds(dim, tag)
+    return np.asarray(gmsh.model.getValue(dim, tag, list(0.5 * (np.asarray(lo) + np.asarray(hi)))))
+
+
+def _outer_entities(gmsh, dimtags, c, R, model):
+    """Boundary entities of ``dimtags`` lying on the sphere |x - c| = R (not the axis)."""
+    bnd = gmsh.model.getBoundary(dimtags, combined=True, oriented=False)
+    out = []
+    c3 = np.array([c[0], c[1], c[2] if len(c) > 2 else 0.0])
+    for d, t in bnd:
+        p = _point_on(gmsh, d, t)
+        if abs(np.linalg.norm(p - c3) - R) < 1e-6 * R and not (model == "axisym" and abs(p[0]) < 1e-9 * R):
+            out.append(abs(t))
+    return out
+
+
+def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | None = None,
+               center=None, kelvin: bool = False, grading: float = 0.3,
+               contact_refinement: float = 8.0) -> SceneMesh:
+    """Mesh ``bodies`` and the surrounding air for one field model.
+
+    Parameters
+    ----------
+    bodies : sequence of Cylinder | Cuboid | Rectangle | Sphere
+        The scene (thesis coordinates, m). Names become region tags.
+    model : {"planar", "axisym", "3d"}
+        Which model to mesh (see module docstring for the coordinates of each).
+    resolution : float
+        Dimensionless mesh density (1 = default; sizes scale as 1/resolution).
+    outer_radius : float, optional
+        Radius of the air ball, m. Default: 2.5 x the bounding radius of the bodies with a
+        Kelvin exterior, 5 x otherwise.
+    center : array_like, optional
+        Centre of the air ball (thesis coordinates, m). Default: centre of the bounding box
+        (in axisym projected on the axis).
+    kelvin : bool
+        Add the Kelvin-transformed exterior ball (module docstring).
+    grading : float
+        Growth rate of the element size with the distance from bodies/contacts (m/m).
+    contact_refinement : float
+        ``h_body / h_contact`` at contact points.
+
+    Returns
+    -------
+    SceneMesh
+    """
+    from skfem import MeshTet, MeshTri
+
+    bodies = tuple(bodies)
+    axis_origin = _check_model_bodies(bodies, model)
+    if not (np.isfinite(resolution) and resolution > 0):
+        raise ValueError(f"resolution = {resolution!r}; must be > 0")
+    lo, hi = bounding_box(bodies)
+    c3 = 0.5 * (lo + hi) if center is None else np.asarray(center, float)
+    if model == "planar":
+        c3 = np.array([c3[0], c3[1], 0.0])
+    # bounding radius about the centre
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    if model == "axisym":
+        c3 = np.array([axis_origin[0], c3[1], axis_origin[1]])
+    rho = np.max(np.linalg.norm(corners - c3, axis=1)) if model != "planar" else \
+        np.max(np.linalg.norm((corners - c3)[:, :2], axis=1))
+    R = float(outer_radius) if outer_radius is not None else (2.5 if kelvin else 5.0) * rho
+    if not (np.isfinite(R) and R > 1.05 * rho):
+        raise ValueError(f"outer_radius = {R!r} m must exceed the bodies' bounding radius {rho:.4g} m by 5 %")
+    # model-coordinate centre
+    if model == "3d":
+        cm = c3.copy()
+    elif model == "planar":
+        cm = c3[:2].copy()
+    else:
+        cm = np.array([0.0, c3[1]])
+    cm3 = np.array([cm[0], cm[1], cm[2] if len(cm) > 2 else 0.0])
+
+    L = min(b.min_dimension for b in bodies)
+    h_body = L / (4.0 * resolution)
+    h_contact = h_body / contact_refinement
+    h_far = max(h_body, R / (6.0 * resolution))
+    dim = 3 if model == "3d" else 2
+
+    with _gmsh_session() as gmsh:
+        occ = gmsh.model.occ
+        body_tags = [_add_body(occ, b, model, axis_origin) for b in bodies]
+        air = _add_ball(occ, model, cm, R)
+        occ.synchronize()
+        # contacts and gaps from OCC distances between the original bodies
+        contacts, gaps, feature_pts = [], [], []
+        for i in range(len(bodies)):
+            for j in range(i + 1, len(bodies)):
+                best = None
+                for di in body_tags[i]:
+                    for dj in body_tags[j]:
+                        r = occ.getDistance(di[0], di[1], dj[0], dj[1])
+                        if r[0] >= 0 and (best is None or r[0] < best[0]):
+                            best = r
+                if best is None:
+                    continue
+                dist, p1, p2 = best[0], np.array(best[1:4]), np.array(best[4:7])
+                scale = min(bodies[i].min_dimension, bodies[j].min_dimension)
+                if dist <= 1e-9 * scale:
+                    contacts.append((bodies[i].name, bodies[j].name, 0.5 * (p1 + p2)))
+                elif dist < scale:
+                    gaps.append((bodies[i].name, bodies[j].name, float(dist), 0.5 * (p1 + p2)))
+        gap_pts = [(0, occ.addPoint(*g[3])) for g in gaps if g[2] < h_body]
+        objs = [dt for bt in body_tags for dt in bt] + gap_pts
+        try:
+            out, omap = occ.fragment(air, objs)
+        except Exception as exc:  # gmsh raises a bare Exception
+            raise MeshError(f"gmsh could not fuse the scene geometry: {exc}") from None
+        occ.synchronize()
+        nair = len(air)
+        pieces = {}
+        k = nair
+        owner = {}
+        for bi, bt in enumerate(body_tags):
+            pcs = set()
+            for _ in bt:
+                pcs |= {t for d, t in omap[k] if d == dim}
+                k += 1
+            for t in pcs:
+                if t in owner:
+                    raise ValueError(f"bodies {bodies[owner[t]].name!r} and {bodies[bi].name!r} overlap "
+                                     f"(beyond touching); move them apart or make them touch")
+                owner[t] = bi
+            pieces[bodies[bi].name] = sorted(pcs)
+        air_pieces = sorted({t for m in omap[:nair] for d, t in m if d == dim} - set(owner))
+        if not air_pieces:
+            raise MeshError("no air left around the bodies; increase outer_radius")
+        all_vols = [t for d, t in gmsh.model.getEntities(dim)]
+        outer = _outer_entities(gmsh, [(dim, t) for t in all_vols], cm, R, model)
+        if not outer:
+            raise MeshError("could not identify the outer air boundary")
+
+        # Kelvin ball: translated copy with periodic outer surface
+        offset = np.array([3.0 * R, 0.0, 0.0])
+        kel_tags, kel_center_pt = [], None
+        if kelvin:
+            kb = _add_ball(occ, model, cm + offset[:len(cm)], R)
+            cpt = occ.addPoint(*(cm3 + offset))
+            kout, kmap = occ.fragment(kb, [(0, cpt)])
+            occ.synchronize()
+            kel_tags = sorted({t for d, t in kout if d == dim})
+            kel_center_pt = cpt
+            kouter = _outer_entities(gmsh, [(dim, t) for t in kel_tags], cm3 + offset, R, model)
+            aff = [1, 0, 0, offset[0], 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]
+            if len(kouter) != len(outer):
+                raise MeshError("Kelvin ball and air ball boundaries do not match")
+            # pair entities by their mid-points
+            mo = {t: _point_on(gmsh, dim - 1, t) for t in outer}
+            pairs = []
+            for t in kouter:
+                p = _point_on(gmsh, dim - 1, t) - offset
+                best = min(outer, key=lambda s: np.linalg.norm(mo[s] - p))
+                pairs.append((t, best))
+            gmsh.model.mesh.setPeriodic(dim - 1, [p[0] for p in pairs], [p[1] for p in pairs], aff)
+
+        # size fields
+        fld = gmsh.model.mesh.field
+        fields = []
+        bnd_b = gmsh.model.getBoundary([(dim, t) for n in pieces for t in pieces[n]], combined=False, oriented=False)
+        bnd_b = sorted({abs(t) for d, t in bnd_b})
+        f = fld.add("Distance")
+        fld.setNumbers(f, "SurfacesList" if dim == 3 else "CurvesList", bnd_b)
+        if dim == 3:
+            fld.setNumber(f, "Sampling", 30)
+        g = fld.add("Threshold")
+        fld.setNumber(g, "InField", f)
+        fld.setNumber(g, "SizeMin", h_body)
+        fld.setNumber(g, "SizeMax", h_far)
+        # keep h_body over a layer of half the smallest body size (where the field varies on
+        # the body scale), then grow linearly
+        fld.setNumber(g, "DistMin", 0.5 * L)
+        fld.setNumber(g, "DistMax", 0.5 * L + (h_far - h_body) / grading)
+        fields.append(g)
+        # contact and gap points
+        fpts = []
+        for a, b, p in contacts:
+            pm = p if model == "3d" else (p[:2] if model == "planar" else np.array([0.0, p[1]]))
+            pm3 = np.append(pm, 0.0) if len(pm) == 2 else pm
+            e = 1e-7 * L
+            fpts += [t for d, t in gmsh.model.getEntitiesInBoundingBox(*(pm3 - e), *(pm3 + e), 0)]
+        for (d0, t0) in gap_pts:
+            fpts += [t for d, t in omap[nair + sum(len(bt) for bt in body_tags) + gap_pts.index((d0, t0))] if d == 0]
+        if contacts or gap_pts:
+            hmin = h_contact
+            if gaps and not contacts:
+                hmin = max(h_contact, min(g[2] for g in gaps) / 2)
+            hmin = min(hmin, h_body)
+            if fpts:
+                f2 = fld.add("Distance")
+                fld.setNumbers(f2, "PointsList", sorted(set(fpts)))
+                g2 = fld.add("Threshold")
+                fld.setNumber(g2, "InField", f2)
+                fld.setNumber(g2, "SizeMin", hmin)
+                fld.setNumber(g2, "SizeMax", h_far)
+                fld.setNumber(g2, "DistMin", hmin)
+                fld.setNumber(g2, "DistMax", hmin + (h_far - hmin) / grading)
+                fields.append(g2)
+        fmin = fld.add("Min")
+        fld.setNumbers(fmin, "FieldsList", fields)
+        fld.setAsBackgroundMesh(fmin)
+        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
+        gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
+        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", h_far)
+        gmsh.option.setNumber("Mesh.Algorithm", 6)
+        gmsh.option.setNumber("Mesh.Algorithm3D", 1)
+        try:
+            gmsh.model.mesh.generate(dim)
+        except Exception as exc:
+            raise MeshError(f"gmsh could not mesh the scene: {exc}") from None
+
+        ntags, coords, _ = gmsh.model.mesh.getNodes()
+        coords = coords.reshape(-1, 3)
+        index = np.full(int(ntags.max()) + 1, -1, dtype=np.int64)
+        index[ntags.astype(np.int64)] = np.arange(ntags.size)
+        etype = 4 if dim == 3 else 2
+        nv = dim + 1
+
+        def elements_of(vols):
+            ts = []
+            for v in vols:
+                types, _, nodes = gmsh.model.mesh.getElements(dim, v)
+                for ty, nd in zip(types, nodes):
+                    if ty != etype:
+                        raise MeshError(f"unexpected gmsh element type {ty}")
+                    ts.append(index[np.asarray(nd, dtype=np.int64)].reshape(-1, nv))
+            return np.vstack(ts) if ts else np.zeros((0, nv), dtype=np.int64)
+
+        blocks, names = [], []
+        for b in bodies:
+            blocks.append(elements_of(pieces[b.name]))
+            names.append(b.name)
+            if blocks[-1].shape[0] == 0:
+                raise MeshError(f"body {b.name!r} received no elements")
+        blocks.append(elements_of(air_pieces))
+        names.append("air")
+        if kelvin:
+            kel = elements_of(kel_tags)
+            # map the Kelvin ball's surface nodes onto the air ball's surface nodes
+            from scipy.spatial import cKDTree
+
+            def surface_nodes(ents):
+                s = set()
+                for t in ents:
+                    nt, _, _ = gmsh.model.mesh.getNodes(dim - 1, t, includeBoundary=True)
+                    s |= set(index[nt.astype(np.int64)].tolist())
+                return np.array(sorted(s))
+
+            sa = surface_nodes(outer)
+            sk = surface_nodes([p[0] for p in pairs])
+            tree = cKDTree(coords[sa])
+            dist, nn = tree.query(coords[sk] - offset)
+            if sa.size != sk.size or np.max(dist) > 1e-6 * R:
+                raise MeshError("Kelvin ball surface nodes do not match the air ball's")
+            remap = np.arange(coords.shape[0])
+            remap[sk] = sa[nn]
+            kel = remap[kel]
+            knodes = np.unique(kel)
+            interior_k = np.setdiff1d(knodes, sa)
+            coords[interior_k] -= offset
+            cn = gmsh.model.mesh.getNodes(0, kel_center_pt)[0]
+            blocks.append(kel)
+            names.append("kelvin")
+
+        t = np.vstack(blocks).T
+        counts = [bl.shape[0] for bl in blocks]
+        kcenter = int(index[int(cn[0])]) if kelvin else None
+
+    # drop unused nodes (the Kelvin surface duplicates), keep element order
+    used = np.unique(t)
+    newidx = np.full(coords.shape[0], -1, dtype=np.int64)
+    newidx[used] = np.arange(used.size)
+    t = newidx[t]
+    p = coords[used, :dim].T.copy()
+    if kcenter is not None:
+        kcenter = int(newidx[kcenter])
+    mesh = (MeshTet if dim == 3 else MeshTri)(np.ascontiguousarray(p), np.ascontiguousarray(t))
+    regions, start = {}, 0
+    for n, cnt in zip(names, counts):
+        regions[n] = np.arange(start, start + cnt)
+        start += cnt
+    # facet sets
+    bf = mesh.boundary_facets()
+    mid = mesh.p[:, mesh.facets[:, bf]].mean(axis=1)
+    rad = np.linalg.norm(mid - cm[:, None], axis=0)
+    boundaries = {}
+    if model == "axisym":
+        on_axis = np.all(np.abs(mesh.p[0, mesh.facets[:, bf]]) < 1e-12 * R, axis=0)
+        boundaries["axis"] = bf[on_axis]
+        boundaries["outer"] = bf[~on_axis & (rad > 0.9 * R)]
+    else:
+        boundaries["outer"] = bf[rad > 0.9 * R]
+    if kelvin:
+        boundaries["outer"] = np.zeros(0, dtype=np.int64)
+    return SceneMesh(model=model, mesh=mesh, regions=regions, boundaries=boundaries, center=cm,
+                     outer_radius=R, axis_origin=tuple(axis_origin), kelvin_center_node=kcenter,
+                     contacts=contacts, gaps=gaps,
+                     sizes={"h_body": h_body, "h_contact": h_contact, "h_far": h_far}, bodies=bodies)
