@@ -103,7 +103,7 @@ class ComplexWavenumbers:
 
 
 def complex_wavenumbers(data, frequencies_hz, *, n_waves: int = 2, sites=None, window: str | None = None,
-                        t_start_s: float | None = None, t_end_s: float | None = None,
+                        t_start_s: float | None = None, t_end_s: float | None = None, min_level: float = 1e-3,
                         **field_kwargs) -> ComplexWavenumbers:
     """Complex k per frequency from the bead profile of the Fourier amplitudes.
 
@@ -121,6 +121,9 @@ def complex_wavenumbers(data, frequencies_hz, *, n_waves: int = 2, sites=None, w
     window : str, optional
         Time window before the transform (use it for steady-state records; leave None for a
         pulse that has decayed by the end of the record).
+    min_level : float
+        Frequencies whose bead profile (2-norm) is below this fraction of the strongest one hold
+        no measurable wave (outside the drive's band): NaN, with a warning.
 
     Returns
     -------
@@ -142,13 +145,19 @@ def complex_wavenumbers(data, frequencies_hz, *, n_waves: int = 2, sites=None, w
     kern = np.exp(-2j * np.pi * np.outer(f, t)) * w[None, :]  # (n_f, n_t)
     prof = kern @ (fld.values - fld.values.mean(axis=0))  # (n_f, n_site)
     a = fld.spacing_m
-    kap = np.full((f.size, n_waves), np.nan + 0j)
-    amp = np.full((f.size, n_waves), np.nan + 0j)
-    fwd = np.full(f.size, np.nan + 0j)
+    kap = np.full((f.size, n_waves), complex(np.nan, np.nan))
+    amp = np.full((f.size, n_waves), complex(np.nan, np.nan))
+    fwd = np.full(f.size, complex(np.nan, np.nan))
     res = np.full(f.size, np.nan)
+    level = np.linalg.norm(prof, axis=1)
+    empty = level < min_level * level.max() if level.max() > 0 else np.ones(f.size, bool)
+    if empty.any():
+        warnings.warn(f"{int(empty.sum())} frequency(ies) (e.g. {f[empty][0]:g} Hz) carry less than {min_level:g} of "
+                      "the strongest bead profile: no wave there to measure, k set to NaN", AnalysisWarning,
+                      stacklevel=2)
     for i in range(f.size):
         y = prof[i]
-        if not np.any(y):
+        if empty[i]:
             continue
         z, c = matrix_pencil_poles(y, n_waves)
         order = np.argsort(-np.abs(c))
@@ -160,7 +169,7 @@ def complex_wavenumbers(data, frequencies_hz, *, n_waves: int = 2, sites=None, w
         dec = np.abs(z) <= 1 + 1e-9
         if dec.any():
             fwd[i] = kap[i][np.flatnonzero(dec)[0]]
-    if np.any(res > 0.1):
+    if np.any(res > 0.1):  # NaN compares False: empty frequencies are not reported twice
         bad = f[res > 0.1]
         warnings.warn(f"the {n_waves}-wave model misfits the bead profile by > 10 % at {bad.size} frequency(ies) "
                       f"(e.g. {bad[0]:g} Hz): the k there is unreliable (noise, non-uniform chain, or more waves)",

@@ -19,12 +19,16 @@ def envelope(values: np.ndarray, axis: int = 0) -> np.ndarray:
     return np.abs(hilbert(np.asarray(values, dtype=float), axis=axis))
 
 
-def narrowband(fld: SpaceTimeField, carrier_hz: float, bandwidth_hz: float) -> SpaceTimeField:
+def narrowband(fld: SpaceTimeField, carrier_hz: float, bandwidth_hz: float, *, whiten: bool = True
+               ) -> SpaceTimeField:
     """Gaussian band-pass around ``carrier_hz`` (standard deviation ``bandwidth_hz``, Hz), zero phase.
 
     Lets one broadband pulse give the group velocity at several carriers: the envelope of the
     filtered signal travels at d omega/dk evaluated at the carrier when the band is narrow
-    compared with the curvature of the branch.
+    compared with the curvature of the branch. With ``whiten`` every bead's spectrum is first
+    divided by the magnitude spectrum of the first bead (the source side, same real factor for
+    all beads so arrival-time differences are untouched): otherwise the slope of the drive
+    spectrum across the band shifts the effective carrier towards the drive's centre frequency.
     """
     if not (0 < carrier_hz < fld.sampling_rate_hz / 2):
         raise ValueError(f"carrier_hz = {carrier_hz:g} Hz must lie in (0, Nyquist = {fld.sampling_rate_hz / 2:g} Hz)")
@@ -36,7 +40,13 @@ def narrowband(fld: SpaceTimeField, carrier_hz: float, bandwidth_hz: float) -> S
     n = sfft.next_fast_len(2 * fld.n_time, real=True)
     spec = sfft.rfft(fld.values, n=n, axis=0)
     f = sfft.rfftfreq(n, d=fld.dt_s)
-    spec *= np.exp(-0.5 * ((f - carrier_hz) / bandwidth_hz) ** 2)[:, None]
+    gauss = np.exp(-0.5 * ((f - carrier_hz) / bandwidth_hz) ** 2)
+    if whiten:
+        ref = np.abs(spec[:, 0])
+        band = gauss > 1e-3
+        floor = 1e-3 * ref[band].max() if np.any(ref[band] > 0) else 1.0
+        gauss = gauss / np.maximum(ref, floor) * np.maximum(ref[band].max(), floor)
+    spec *= gauss[:, None]
     v = sfft.irfft(spec, n=n, axis=0)[: fld.n_time]
     return SpaceTimeField(v, fld.sampling_rate_hz, fld.spacing_m, fld.t0_s, fld.sites, fld.quantity, fld.unit)
 
@@ -91,7 +101,7 @@ def _first_peak_times(env: np.ndarray, t: np.ndarray, rel_level: float) -> np.nd
 
 
 def group_velocity_time_of_flight(data, *, carrier_hz: float | None = None, bandwidth_hz: float | None = None,
-                                  sites=None, rel_level: float = 0.5, min_sites: int = 3,
+                                  sites=None, rel_level: float = 0.5, min_sites: int = 3, whiten: bool = True,
                                   **field_kwargs) -> GroupVelocityResult:
     """Envelope speed of a wave packet travelling along the chain.
 
@@ -126,7 +136,8 @@ def group_velocity_time_of_flight(data, *, carrier_hz: float | None = None, band
     if fld.n_site < min_sites:
         raise ValueError(f"{fld.n_site} bead(s) given; the time-of-flight fit needs at least {min_sites}")
     if carrier_hz is not None:
-        fld = narrowband(fld, carrier_hz, bandwidth_hz if bandwidth_hz is not None else 0.1 * carrier_hz)
+        fld = narrowband(fld, carrier_hz, bandwidth_hz if bandwidth_hz is not None else 0.1 * carrier_hz,
+                         whiten=whiten)
     env = envelope(fld.values - fld.values.mean(axis=0, keepdims=True), axis=0)
     t_arr = _first_peak_times(env, fld.time_s, rel_level)
     ok = np.isfinite(t_arr)
