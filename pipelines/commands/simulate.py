@@ -78,8 +78,10 @@ def run(args) -> int:
 
     scene_path = Path(args.scene)
     scene = load_toml(scene_path)
+    if "analysis" in scene:  # validate the wave-analysis section before the (long) run
+        from ..analysis_stage import parse_analysis_section
+        parse_analysis_section(scene["analysis"])
     ds, summary = run_simulation(scene, base_dir=scene_path.parent)
-    # a later [analysis] stage hooks in here: it receives (ds, summary) and adds files to tmp
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
@@ -88,6 +90,9 @@ def run(args) -> int:
         ds.to_netcdf(tmp / "timeseries.nc")
         if not args.no_plot:
             spacetime_map(ds, tmp / "spacetime.png", str(scene.get("drive", {}).get("direction", "x")))
+        if "analysis" in scene:  # wave analyses (pipelines.analysis_stage) write their files into tmp
+            from ..analysis_stage import run_analysis
+            summary = dict(summary, **run_analysis(ds, scene["analysis"], tmp, plots=not args.no_plot))
         summary = dict(summary, scene=str(scene_path), files=sorted(p.name for p in tmp.iterdir()) + ["summary.json"])
         (tmp / "summary.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
         if out.exists():
