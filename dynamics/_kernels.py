@@ -234,7 +234,7 @@ def verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_rec, 
     Second order, symplectic without damping (stable for omega_max dt < 2), and the damping
     half-step is unconditionally stable. ``q``, ``v`` are advanced in place.
 
-    Returns (status, steps done, energy residual max, E - W + D at the end).
+    Returns (status, steps done); status OK, NOT_FINITE or ENERGY_GROWTH.
     Records q[rec_idx], v[rec_idx] and (E, W, D, u_act) every ``rec_every`` steps (row 0 = t0).
     """
     n = q.shape[0]

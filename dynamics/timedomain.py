@@ -584,7 +584,8 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
              damping_tau: float | None = None, rotational_damping_tau: float | None = None,
              far_end: str = "free", dofs: str = "auto", record_every: int = 1, record_beads=None,
              q0=None, v0=None, rtol: float = 1e-10, energy_tolerance: float = 0.05,
-             kernel: str = "auto", dt_safety: float = 0.25, check_every: int = 64) -> Result:
+             kernel: str = "auto", dt_safety: float = 0.25, check_every: int = 64,
+             _check_stability: bool = True) -> Result:
     """Integrate the response of ``net`` to ``drive``.
 
     Parameters
@@ -621,6 +622,12 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
         Abort when |E - W + D - E0| exceeds this fraction of the energy scale.
     kernel : {"auto", "generic", "chain"}
         Compiled Verlet kernel; "auto" uses the fused chain kernel when the system is a chain.
+    dt_safety : float
+        Fraction of the stability limit taken by ``dt="auto"``.
+    check_every : int
+        Steps between energy/NaN checks (besides every recorded step).
+    _check_stability : bool
+        Testing only: skip the a-priori step rejection (the run-time checks stay on).
 
     Returns
     -------
@@ -677,17 +684,18 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
         dt_auto = False
         if not (math.isfinite(dt_v) and dt_v > 0):
             raise ValueError(f"simulate.dt = {dt!r} s is not allowed; must be > 0 (or 'auto')")
-        if dt_v > dt_lim:
+        if dt_v > dt_lim and _check_stability:
             raise ValueError(f"simulate.dt = {dt_v:.4g} s exceeds the stability limit {dt_lim:.4g} s of {integrator} "
                              f"(omega_max = {w:.4g} rad/s; {rule}); use dt <= {dt_lim:.4g} s or dt = 'auto'")
     dt = dt_v
     if f_max > 0 and 2.0 * f_max * dt >= 1.0:
         raise ValueError(f"drive frequency content up to {f_max:.4g} Hz is above the sampling limit 1/(2 dt) = "
                          f"{0.5 / dt:.4g} Hz of simulate.dt = {dt:.4g} s; lower dt or the drive frequency")
+    warnings = []
     if f_max > 0 and 2.0 * f_max * dt * record_every > 1.0:
-        raise ValueError(f"simulate.record_every = {record_every}: the recorded sampling limit 1/(2 dt record_every) = "
-                         f"{0.5 / (dt * record_every):.4g} Hz is below the drive's frequency content ({f_max:.4g} Hz); "
-                         f"lower record_every")
+        # decimated recording is legitimate (long chains, envelopes), but say that it aliases
+        warnings.append(f"record_every = {record_every}: the recorded sampling limit {0.5 / (dt * record_every):.4g} Hz "
+                        f"is below the drive's frequency content ({f_max:.4g} Hz); recorded signals alias")
     nsteps = int(math.ceil(duration / dt - 1e-9))
     nsamp = nsteps // record_every + 1
     beads, rec_idx = _record_indices(system, record_beads)
@@ -803,7 +811,7 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
         "steps": nsteps, "duration": nsteps * dt, "record_every": record_every, "samples": nsamp,
         "seconds": seconds, "dof_steps_per_second": (n * nsteps / seconds) if seconds > 0 else None,
         "lossless": lossless, "energy_relative_drift": drift, "energy_balance_residual": balance,
-        "magran_version": version,
+        "magran_version": version, "warnings": warnings,
     }
     return Result(ds, summary, system)
 

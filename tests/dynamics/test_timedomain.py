@@ -1,0 +1,307 @@
+"""Time-domain engine (dynamics.timedomain) against independent references.
+
+References used: the matrix-exponential propagator and scipy's DOP853 (second methods), the
+convergence orders of Verlet (2) and RK4 (4), energy conservation, the closed-form group
+velocity of the monatomic chain v_g = a omega_c/2 cos(ka/2) (thesis (1.23)-(1.24)), the
+analytic separation time of an opened Hertz contact under a constant closing load, the RK4
+stability region, and the full 6-DOF model for the reduced DOF subsets.
+"""
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import hilbert
+
+from dynamics import contact as hm
+from dynamics import drives as dr
+from dynamics import structures as st
+from dynamics import timedomain as td
+
+R, E, NU, RHO = 7.9375e-3, 200e9, 0.30, 7650.0
+LOSSLESS = td.Driver(tau_g=None, tau_g_shear=None)
+
+
+@pytest.fixture(scope="module")
+def chain38():
+    return st.hertz_chain(38, R, E, NU, RHO, 1.8)
+
+
+def _disp(res):
+    return res.dataset.displacement.values
+
+
+def test_exact_propagator_vs_verlet_rk4_convergence_orders(chain38):
+    """Verlet and RK4 converge to the exact propagator at their orders.
+
+    Linear 38-bead chain, damped (tau = 2.4 ms, driver tau_g), 3 kHz Gaussian burst. Errors are
+    max |u - u_exact| / max |u_exact| on common recorded times. Halving dt must divide the
+    Verlet error by ~4 (accept 3.5-4.5) and the RK4 error by ~16 (accept 12-20); at dt = 1 us the
+    Verlet error is below 1e-3 and RK4 below 1e-6. The exact propagator itself is step-size
+    independent: at dt = 4 us and 1 us it agrees to 1e-6 (only its cubic input interpolation
+    depends on the step)."""
+    drive = dr.GaussianBurst(3000.0, 5, 1e-9)
+    kw = dict(duration=3e-3, model="linear", damping_tau=2.4e-3)
+    ref = _disp(td.simulate(chain38, drive, integrator="exact", dt=0.5e-6, record_every=40, **kw))
+    scale = np.abs(ref).max()
+    coarse = _disp(td.simulate(chain38, drive, integrator="exact", dt=4e-6, record_every=5, **kw))
+    assert np.abs(coarse - ref).max() / scale < 1e-6
+    errs = {}
+    for integ in ("verlet", "rk4"):
+        errs[integ] = []
+        for dt, k in ((2e-6, 10), (1e-6, 20)):
+            x = _disp(td.simulate(chain38, drive, integrator=integ, dt=dt, record_every=k, **kw))
+            errs[integ].append(np.abs(x - ref).max() / scale)
+    v, r = errs["verlet"], errs["rk4"]
+    assert 3.5 < v[0] / v[1] < 4.5 and v[1] < 1e-3, v
+    assert 12 < r[0] / r[1] < 20 and r[1] < 1e-6, r
+
+
+def test_exact_propagator_vs_dop853_reference(chain38):
+    """Two independent methods (matrix exponential, adaptive DOP853 at rtol 1e-11) agree to 1e-7
+    relative on a haversine pulse with the far end fixed."""
+    drive = dr.Haversine(20e3, 1e-9)
+    kw = dict(duration=2e-3, model="linear", dt=1e-6, record_every=10, far_end="fixed", damping_tau=2.4e-3)
+    a = _disp(td.simulate(chain38, drive, integrator="exact", **kw))
+    b = _disp(td.simulate(chain38, drive, integrator="dop853", rtol=1e-11, **kw))
+    assert np.abs(a - b).max() / np.abs(a).max() < 1e-7
+
+
+def test_energy_conservation_without_damping(chain38):
+    """Lossless chain, haversine drive: once the drive has ended the energy stays constant.
+    Verlet (symplectic) keeps the relative energy error bounded at O((omega dt)^2): below
+    (omega_max dt)^2 / 4 (the shadow-Hamiltonian error of the stiffest mode, here the driver
+    bead on K_g, which the 20 kHz pulse excites) at dt = 0.1 x its limit, and it does not grow (last third vs first third of the run within a
+    factor 1.5). RK4 is weakly dissipative: |R(i y)|^2 = 1 - y^6/72 + O(y^8) per step (y = omega dt),
+    so its energy loss is below 1.5 x steps (omega_max dt)^6 / 72. The exact propagator: < 1e-9."""
+    drive = dr.Haversine(20e3, 1e-9)
+    kw = dict(duration=20e-3, model="nonlinear", driver=LOSSLESS, record_every=20)
+    res = td.simulate(chain38, drive, integrator="verlet", dt=2e-6, **kw)
+    s = res.summary
+    assert s["lossless"] and s["energy_relative_drift"] is not None
+    assert s["energy_relative_drift"] < (s["omega_max"] * s["dt"]) ** 2 / 4
+    E = res.dataset.energy.values
+    t = res.dataset.time.values
+    after = t > 1e-4
+    Ea = E[after]
+    dev = np.abs(Ea - Ea[0])
+    third = dev.size // 3
+    assert dev[-third:].max() < 1.5 * max(dev[:third].max(), 1e-12 * Ea[0])
+    # the energy balance E - W + D (trapezoidal W and D, second order like Verlet) holds
+    # through the drive too, within the same O((omega dt)^2) shadow-energy error
+    assert s["energy_balance_residual"] < (s["omega_max"] * s["dt"]) ** 2 / 2
+    r4 = td.simulate(chain38, drive, integrator="rk4", dt=1e-6, **dict(kw, duration=5e-3))
+    s4 = r4.summary
+    assert s4["energy_relative_drift"] < 1.5 * s4["steps"] * (s4["omega_max"] * s4["dt"]) ** 6 / 72
+    ex = td.simulate(chain38, drive, integrator="exact", dt=1e-6, **dict(kw, duration=5e-3, model="linear"))
+    assert ex.summary["energy_relative_drift"] < 1e-9
+
+
+def test_linear_limit_of_nonlinear_models(chain38):
+    """At delta/delta0 -> 0 the Hertz and FPU models approach the linear one; the relative
+    difference is first order in the amplitude (the quadratic term k3 xi^2 / (k2 xi) ~ xi/(4 delta0)),
+    so a 10x smaller amplitude gives a ~10x smaller difference (accept 7-13x), and the
+    coefficient is O(1): below 5 delta/delta0 (the 2nd harmonic grows along the chain)."""
+    c0 = chain38.contacts[0]
+    delta0 = (c0.load / c0.hertz_A) ** (2 / 3)
+    diffs = []
+    for ratio in (1e-3, 1e-4):
+        drive = dr.GaussianBurst(3000.0, 5, ratio * delta0)
+        kw = dict(duration=3e-3, dt=1e-6, record_every=10, damping_tau=2.4e-3)
+        lin = _disp(td.simulate(chain38, drive, model="linear", **kw))
+        hz = _disp(td.simulate(chain38, drive, model="nonlinear", **kw))
+        fpu = _disp(td.simulate(chain38, drive, model="fpu", **kw))
+        diffs.append(np.abs(hz - lin).max() / np.abs(lin).max())
+        # FPU is the Hertz law to third order: it agrees with Hertz far better than with linear
+        assert np.abs(fpu - hz).max() < 1e-2 * np.abs(hz - lin).max()
+    assert 7 < diffs[0] / diffs[1] < 13, diffs
+    assert diffs[1] < 5e-4
+
+
+def test_pulse_arrival_matches_group_velocity(chain38):
+    """The envelope peak of a 3 kHz burst travels at the group velocity of the monatomic chain,
+    v_g = (a omega_c / 2) cos(ka/2) with sin(ka/2) = omega/omega_c, omega_c = 2 sqrt(K_N/m)
+    (thesis (1.23)-(1.24)); a second check uses the lead's Bloch dispersion (dynamics.dispersion).
+    Envelope (Hilbert) peaks at beads 5 and 20, before the free-end reflection arrives; the
+    linear fit of arrival time versus position over beads 5..20 gives v_g within 2 % (the burst's
+    bandwidth and the fit on sampled peaks limit it)."""
+    from dynamics.dispersion import chain_dispersion
+
+    f = 3000.0
+    drive = dr.GaussianBurst(f, 8, 1e-10)
+    res = td.simulate(chain38, drive, duration=4e-3, model="linear", dt=1e-6, record_every=2, driver=LOSSLESS)
+    v = res.dataset.velocity.sel(dof="ux").values
+    t = res.dataset.time.values
+    beads = np.arange(5, 21)
+    arrivals = []
+    for b in beads:
+        env = np.abs(hilbert(v[:, b]))
+        k = int(np.argmax(env))
+        # parabolic refinement of the sampled peak
+        y0, y1, y2 = env[k - 1], env[k], env[k + 1]
+        arrivals.append(t[k] + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) * (t[1] - t[0]))
+    a = 2 * R
+    speed = np.polyfit(np.asarray(arrivals), beads * a, 1)[0]
+    m, _ = st.ball_mass_inertia(R, RHO)
+    K_N = float(hm.normal_stiffness(1.8, R, E, NU, R))
+    wc = 2 * math.sqrt(K_N / m)
+    ka2 = math.asin(2 * math.pi * f / wc)
+    vg = a * wc / 2 * math.cos(ka2)
+    assert speed == pytest.approx(vg, rel=0.02)
+    disp = chain_dispersion(st.ChainStiffness.from_loads(1.8, R, E, NU), R, RHO, planes=("sagittal",)).planes["sagittal"]
+    # the longitudinal branch: the one dominated by u_x
+    b = [band.branch for band in disp.bands if band.dominant == "ux"][0]
+    kk = np.interp(f, disp.f_hz[:, b], disp.k)
+    vg_bloch = np.interp(kk, disp.k, np.abs(disp.group_velocity[:, b]))
+    assert vg_bloch == pytest.approx(vg, rel=1e-3)
+    assert speed == pytest.approx(vg_bloch, rel=0.02)
+
+
+def test_contact_opening_lossless_collision_conserves_energy():
+    """Two beads under a static load F0 (magnets pulling them together), the outer bead launched
+    away fast enough to open the contact: it flies free under the constant pull F0 and comes
+    back. Checks (i) the contact opened (overlap < 0), (ii) energy is conserved through opening
+    and re-closing (Verlet, dt small: relative error < 1e-5), (iii) the time spent open equals
+    the ballistic value 2 w mu / F0 (w: relative speed at opening from energy conservation,
+    mu = m/2) within 1 %, and (iv) DOP853 gives the same trajectory."""
+    F0 = 1.0
+    net = st.hertz_chain(2, R, E, NU, RHO, F0)
+    c = net.contacts[0]
+    A = c.hertz_A
+    d0 = (F0 / A) ** (2 / 3)
+    m, _ = st.ball_mass_inertia(R, RHO)
+    mu = m / 2
+    well = 0.6 * F0 * d0  # V(xi = -delta0): energy needed to open (Hertz well + load work)
+    w0 = math.sqrt(2 * (3 * well) / mu)  # three times the opening energy
+    v0 = np.array([-0.5 * w0, 0.5 * w0])  # separating, zero total momentum
+    free = td.Driver(K_g=0.0, K_g_shear=0.0, tau_g=None, tau_g_shear=None)
+    kw = dict(duration=2e-4, model="nonlinear", driver=free, v0=v0, record_every=1)
+    res = td.simulate(net, None, dt=2e-9, **kw)
+    q = _disp(res)[:, :, 0]
+    xi = q[:, 0] - q[:, 1]
+    t = res.dataset.time.values
+    assert xi.min() < -2 * d0, "the contact must open"
+    E_ = res.dataset.energy.values
+    assert np.max(np.abs(E_ - E_[0])) / E_[0] < 1e-5
+    open_ = xi < -d0
+    i0 = np.argmax(open_)
+    i1 = i0 + np.argmax(~open_[i0:])
+    assert i1 > i0 and not open_[i1]
+    t_open = t[i1] - t[i0]
+    w = math.sqrt(2 * (3 * well - well) / mu)
+    assert t_open == pytest.approx(2 * w * mu / F0, rel=1e-2)
+    ref = td.simulate(net, None, dt=2e-7, integrator="dop853", rtol=1e-10, **dict(kw, record_every=1))
+    q_ref = _disp(ref)[:, :, 0]
+    assert np.abs(q[::100] - q_ref).max() < 1e-3 * np.abs(q_ref).max()
+
+
+def test_stability_limit_is_sharp_and_enforced(chain38):
+    """The Verlet limit 2/omega_max from the Lanczos/dense estimate is sharp: with the check
+    disabled, a lossless run at 0.98 x limit stays bounded and one at 1.05 x limit raises an
+    ArithmeticError (energy growth / overflow). With the check, dt > limit is a ValueError
+    naming the limit."""
+    system = td.build_system(chain38, model="linear", driver=LOSSLESS)
+    w, lim, _ = td.stability_limit(system, "verlet")
+    K = system.tangent_stiffness().toarray()
+    w_dense = math.sqrt(np.linalg.eigvalsh(K * np.sqrt(np.outer(system.minv, system.minv)))[-1])
+    assert w == pytest.approx(w_dense, rel=1e-10)
+    q0 = np.random.default_rng(0).normal(size=38) * 1e-9
+    kw = dict(duration=3e-2, model="linear", driver=LOSSLESS, q0=q0, record_every=100)
+    # near the limit Verlet's shadow energy of the stiffest mode differs a lot from E (factor
+    # 1/(1 - (omega dt/2)^2) ~ 25 here) but stays bounded: loosen the growth test for this run
+    ok = td.simulate(chain38, None, dt=0.98 * lim, _check_stability=False, energy_tolerance=1e3, **kw)
+    E_ = ok.dataset.energy.values
+    assert np.all(np.isfinite(E_)) and E_.max() < 100 * E_[0]
+    with pytest.raises(ArithmeticError):
+        td.simulate(chain38, None, dt=1.05 * lim, _check_stability=False, energy_tolerance=1e3, **kw)
+    with pytest.raises(ValueError, match="stability limit"):
+        td.simulate(chain38, None, dt=1.05 * lim, **kw)
+    res = td.simulate(chain38, dr.Haversine(20e3, 1e-9), duration=1e-3, dt="auto", integrator="rk4")
+    assert res.summary["dt"] <= 0.25 * res.summary["dt_stability_limit"] * (1 + 1e-12)
+
+
+def test_rk4_stability_region_known_values():
+    """RK4 stability interval: 2 sqrt(2) on the imaginary axis, 2.7853 on the negative real axis
+    (Hairer & Wanner, Solving ODEs II, Fig. IV.2.1)."""
+    assert td.rk4_stability_radius(math.pi / 2) == pytest.approx(2 * math.sqrt(2), rel=1e-6)
+    assert td.rk4_stability_radius(math.pi) == pytest.approx(2.785293563, rel=1e-6)
+
+
+def test_dof_subsets_chosen_and_equal_to_full_model():
+    """Automatic DOF subsets: axial drive of a straight chain -> longitudinal; transverse drive
+    -> sagittal (u_x, u_y, phi_z); the Gamma structure (arms along x and z) -> its own plane
+    (u_x, u_z, phi_y); a chain on a substrate driven along z -> full. The reduced runs equal the
+    full 6-DOF run on the kept DOFs to round-off (1e-10 relative)."""
+    chain = st.hertz_chain(8, R, E, NU, RHO, 1.0)
+    assert td.build_system(chain, drive_direction="x").dofs.names == ("ux",)
+    assert td.build_system(chain, drive_direction="y").dofs.names == ("ux", "uy", "phiz")
+    m, I = st.ball_mass_inertia(R, RHO)
+    kn = float(hm.normal_stiffness(1.0, R, E, NU, R))
+    ks = float(hm.shear_stiffness(1.0, R, E, NU, R))
+    kt = float(hm.torsion_stiffness(1.0, R, E, NU, R))
+    gamma = st.gamma_structure(4, 4, R, m, I, kn, ks, kt)
+    assert td.build_system(gamma, drive_direction="x").dofs.names == ("ux", "uz", "phiy")
+    coupled = st.hertz_chain(6, R, E, NU, RHO, 1.0, F=5.0)
+    assert td.build_system(coupled, drive_direction="x").dofs.names == ("ux", "uy", "phiz")
+    assert td.build_system(coupled, drive_direction="z").dofs.name == "full"
+    drive = dr.GaussianBurst(5000.0, 4, 1e-10)
+    for net, direction in ((chain, "y"), (gamma, "x")):
+        kw = dict(duration=1.5e-3, dt=5e-7, record_every=10, damping_tau=2e-3, drive_direction=direction, model="nonlinear")
+        red = td.simulate(net, drive, **kw).dataset.displacement
+        full = td.simulate(net, drive, dofs="full", **kw).dataset.displacement
+        diff = np.abs(full.sel(dof=list(red.dof.values)).values - red.values).max()
+        assert diff <= 1e-10 * np.abs(red.values).max()
+        others = [d for d in full.dof.values if d not in red.dof.values]
+        assert np.abs(full.sel(dof=others).values).max() <= 1e-12 * np.abs(red.values).max()
+
+
+def test_chain_kernel_equals_generic_kernel():
+    """The fused chain kernel and the generic CSR kernel integrate the same equations:
+    identical to round-off for Hertz with a fixed far end and strong nonlinearity (opening)."""
+    net = st.hertz_chain(30, R, E, NU, RHO, 1.0)
+    c0 = net.contacts[0]
+    d0 = (c0.load / c0.hertz_A) ** (2 / 3)
+    drive = dr.Haversine(10e3, 1.0 * d0)
+    kw = dict(duration=2e-3, dt=2e-7, record_every=25, far_end="fixed", model="nonlinear", damping_tau=3e-3)
+    a = td.simulate(net, drive, kernel="chain", **kw)
+    b = td.simulate(net, drive, kernel="generic", **kw)
+    assert a.summary["kernel"] == "chain_verlet" and b.summary["kernel"] == "verlet"
+    x, y = _disp(a), _disp(b)
+    assert np.abs(x - y).max() <= 1e-9 * np.abs(y).max()
+    # the strong drive opened contacts somewhere (delta = delta0 + u_i - u_(i+1) < 0)
+    u = x[:, :, 0]
+    assert (d0 + u[:, :-1] - u[:, 1:]).min() < 0
+
+
+def test_recording_decimation_and_subset(chain38):
+    """record_every and record_beads shape the output: (steps // k + 1, beads, dofs), and the
+    recorded samples equal the full-resolution run at those times."""
+    drive = dr.Haversine(20e3, 1e-9)
+    full = td.simulate(chain38, drive, duration=1e-3, dt=1e-6, record_every=1)
+    sub = td.simulate(chain38, drive, duration=1e-3, dt=1e-6, record_every=7, record_beads=[0, 10, 37])
+    d = sub.dataset.displacement
+    assert d.shape == (1000 // 7 + 1, 3, 1)
+    np.testing.assert_array_equal(d.values, full.dataset.displacement.values[::7][:, [0, 10, 37]])
+    assert list(sub.dataset.bead.values) == [0, 10, 37]
+    assert sub.dataset.attrs["magran_version"]
+
+
+def test_bad_input_is_rejected_with_named_parameter(chain38):
+    drive = dr.Haversine(20e3, 1e-9)
+    with pytest.raises(ValueError, match="dt"):
+        td.simulate(chain38, drive, duration=1e-3, dt=-1e-6)
+    with pytest.raises(ValueError, match="damping_tau"):
+        td.simulate(chain38, drive, duration=1e-3, damping_tau=-1.0)
+    with pytest.raises(ValueError, match="sampling limit"):
+        td.simulate(chain38, dr.Haversine(300e3, 1e-9), duration=1e-4, dt=2e-6)
+    with pytest.raises(ValueError, match="record_every"):
+        td.simulate(chain38, drive, duration=1e-3, dt=1e-6, record_every=0)
+    aliased = td.simulate(chain38, drive, duration=1e-4, dt=1e-6, record_every=20)
+    assert "alias" in aliased.summary["warnings"][0]
+    with pytest.raises(ValueError, match="exact"):
+        td.simulate(chain38, drive, duration=1e-3, model="nonlinear", integrator="exact")
+    with pytest.raises(ValueError, match="integrator"):
+        td.simulate(chain38, drive, duration=1e-3, integrator="euler")
+    m, I = st.ball_mass_inertia(R, RHO)
+    lonely = st.straight_chain(3, R, m, I, [1e7, 0.0], [1e7, 0.0], [1e-2, 0.0])
+    with pytest.raises(ValueError, match="no contact"):
+        td.simulate(lonely, drive, duration=1e-4)
