@@ -1,0 +1,167 @@
+"""`magran run` and `magran sweep` on scenes whose loads are given (no FEM: fast).
+
+References: the dispersion numbers are those of tests/dynamics/test_dispersion.py (SPEC §7);
+here we check the composition: caching, atomic outputs, resumable sweeps, error reporting.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import xarray as xr
+
+from pipelines.cache import StageCache
+from pipelines.run import run, validate_scene
+
+COUPLED = """
+title = "coupled chain, given loads"
+[layout]
+kind = "chain"
+count = 12
+diameter = "15.875 mm"
+[support]
+kind = "magnets"
+roughness = "{rough}"
+[loads]
+F0 = "4 N"
+F = "10 N"
+"""
+
+FREE_SIM = """
+[layout]
+kind = "chain"
+count = 16
+diameter = "15.875 mm"
+[support]
+kind = "free"
+[loads]
+F0 = 1.8
+[drive]
+kind = "haversine"
+frequency = "20 kHz"
+amplitude = 1e-9
+direction = "x"
+[simulate]
+model = "linear"
+duration = "{duration}"
+dt = "{dt}"
+damping_tau = "2.4 ms"
+"""
+
+
+def write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_run_coupled_chain_matches_dispersion_stage(tmp_path):
+    """K~_S from the roughness law F/lambda with lambda = 10 N / 2.36e6 N/m reproduces the SPEC §7
+    lowest band edge ~1870 Hz (2 %) through the whole runner, with report and summary written."""
+    scene = write(tmp_path, "c.toml", COUPLED.format(rough=f"{10 / 2.36e6 * 1e6:.6f} um"))
+    res = run(scene, tmp_path / "out", progress=False, cache=StageCache(tmp_path / "cache"))
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["stiffness"]["Kt_S"] == pytest.approx(2.36e6, rel=1e-5)
+    assert s["dispersion"]["sagittal"]["bands"][0]["f_min_hz"] == pytest.approx(1870, rel=0.02)
+    assert s["loads"]["F0"] == 4.0 and s["loads"]["F"] == 10.0
+    for f in ("summary.json", "report.html", "dispersion.png"):
+        assert (tmp_path / "out" / f).is_file()
+    assert "stiffness" in (tmp_path / "out" / "report.html").read_text().lower()
+    assert res.dispersion is not None and res.dataset is None
+
+
+def test_run_time_domain_and_cache(tmp_path):
+    scene = write(tmp_path, "f.toml", FREE_SIM.format(duration="2 ms", dt="auto"))
+    cache = StageCache(tmp_path / "cache")
+    res = run(scene, tmp_path / "out", progress=False, cache=cache)
+    assert (tmp_path / "out" / "timeseries.nc").is_file()
+    ds = xr.open_dataset(tmp_path / "out" / "timeseries.nc")
+    assert ds.sizes["bead"] == 16
+    assert res.summary["summary"]["model"] == "linear"
+
+
+def test_failed_run_leaves_no_output(tmp_path):
+    """A run that fails in the time-domain stage (dt beyond the Verlet limit) raises, and neither
+    the output directory nor a partial directory remains."""
+    scene = write(tmp_path, "bad.toml", FREE_SIM.format(duration="1 ms", dt="1e-4 s"))
+    with pytest.raises((ValueError, ArithmeticError)):
+        run(scene, tmp_path / "out", progress=False, cache=StageCache(tmp_path / "cache"))
+    assert not (tmp_path / "out").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]
+
+
+@pytest.mark.parametrize("patch, match", [
+    ("[bogus]\nx = 1\n", "unknown key scene.bogus"),
+    ("[support]\nkind = 'floating'\n", "support.kind"),
+    ("[drive]\nkind = 'haversine'\nfrequency = 2e4\namplitude = 1e-9\nbead = 40\n[simulate]\nduration = 1e-3\n", "drive"),
+])
+def test_validation_names_the_key(tmp_path, patch, match):
+    base = "[layout]\nkind='chain'\ncount=5\ndiameter=0.015875\n[loads]\nF0=1.0\n"
+    text = base + patch
+    if "[support]" not in patch:
+        text = text  # default support
+    import tomllib
+    with pytest.raises(ValueError, match=match):
+        validate_scene(tomllib.loads(text))
+
+
+def test_sweep_grid_resume_and_failures(tmp_path):
+    """A 2 x 2 grid on a LocalCluster: sweep.nc on the grid; a point whose run fails (dt beyond the
+    stability limit) is recorded with its error and does not stop the others; a re-run skips the
+    finished points (their result.json is untouched)."""
+    scene = write(tmp_path, "s.toml", FREE_SIM.format(duration="1 ms", dt="auto"))
+    out = tmp_path / "sw"
+    cmd = [sys.executable, "-m", "pipelines", "sweep", str(scene), "--set", "loads.F0=1.0,2.0",
+           "--set", "simulate.dt=auto,1e-4", "--out", str(out), "--quiet"]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "2 failed" in p.stdout
+    ds = xr.open_dataset(out / "sweep.nc")
+    assert ds["status_ok"].sum() == 2 and int(ds.attrs["n_failed"]) == 2
+    assert ds.sizes["loads.F0"] == 2
+    finished = sorted(out.glob("points/*/result.json"))
+    errors = sorted(out.glob("points/*/error.json"))
+    assert len(finished) == 2 and len(errors) == 2
+    assert "stability" in json.loads(errors[0].read_text())["error"].lower()
+    mtimes = [f.stat().st_mtime_ns for f in finished]
+    p2 = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p2.returncode == 0
+    assert [f.stat().st_mtime_ns for f in finished] == mtimes
+
+
+def test_sweep_interrupted_then_resumed(tmp_path):
+    """Kill a sweep after its first point finished: no sweep.nc is written; the re-run completes
+    the grid without recomputing the finished point."""
+    scene = write(tmp_path, "s.toml", FREE_SIM.format(duration="3 ms", dt="auto"))
+    out = tmp_path / "sw"
+    cmd = [sys.executable, "-m", "pipelines", "sweep", str(scene), "--set", "loads.F0=0.8:2.4:5", "--out", str(out),
+           "--quiet", "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    t0 = time.time()
+    while time.time() - t0 < 240 and not list(out.glob("points/*/result.json")):
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    first = list(out.glob("points/*/result.json"))
+    assert first, "no point finished before the kill"
+    if len(first) < 5:
+        assert not (out / "sweep.nc").exists()
+    stamp = {f: f.stat().st_mtime_ns for f in first}
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert (out / "sweep.nc").is_file() and len(list(out.glob("points/*/result.json"))) == 5
+    assert all(f.stat().st_mtime_ns == t for f, t in stamp.items())
+
+
+def test_set_parsing_errors():
+    from pipelines.sweep import parse_set, set_dotted
+    assert parse_set("layout.magnet.remanence=1.2:1.45:6").values[-1] == pytest.approx(1.45)
+    assert parse_set("loads.F0=1,2.5,3 N").values == (1, 2.5, "3 N")
+    with pytest.raises(ValueError, match="KEY="):
+        parse_set("remanence")
+    with pytest.raises(ValueError, match="no table 'layuot'"):
+        set_dotted({"layout": {}}, "layuot.count", 3)
