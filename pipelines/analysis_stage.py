@@ -440,8 +440,9 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
     ctx = context if context is not None else context_from_dataset(data)
     dof = opts["dof"] or _default_dof(data, ctx)
     spacing = opts["spacing"] or ctx.spacing_m
-    fld = wa.as_space_time(data, variable=opts["variable"] if not isinstance(data, wa.SpaceTimeField) else None,
-                           dof=dof, spacing_m=spacing, beads=opts["beads"])
+    full = wa.as_space_time(data, variable=opts["variable"] if not isinstance(data, wa.SpaceTimeField) else None,
+                            dof=dof, spacing_m=spacing)
+    fld = full.select_sites(opts["beads"]) if opts["beads"] else full
     if ctx.radius_m is None:
         ctx.radius_m = 0.5 * fld.spacing_m
     comp = opts["component"] or (dof if dof in _PLANE_OF else "ux")
@@ -449,7 +450,7 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
     src = opts["source_bead"] if opts["source_bead"] is not None else (
         ctx.source_bead if ctx.source_bead is not None and ctx.source_bead in fld.sites else int(fld.sites[0]))
     far = opts["far_end_bead"] if opts["far_end_bead"] is not None else (
-        ctx.far_end_bead if ctx.far_end_bead is not None else int(fld.sites[-1]))
+        ctx.far_end_bead if ctx.far_end_bead is not None else int(full.sites[-1]))
     summary: dict[str, Any] = {}
     details: dict[str, Any] = {"field": {"quantity": fld.quantity, "dof": dof, "beads": [int(fld.sites[0]), int(fld.sites[-1])],
                                          "sampling_rate_hz": fld.sampling_rate_hz, "spacing_m": fld.spacing_m,
@@ -558,7 +559,8 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
             # keep predictions inside the analysed, reflection-free range
             free_sites = ha.sites[ha.reflection_free]
             last = int(free_sites.max()) if free_sites.size else src
-            pred_in = [float(p) for p in pred if p <= last]
+            # predictions inside the analysed beads (even where reflections hide the beating)
+            pred_in = [float(p) for p in pred if p <= int(np.max(ha.sites[np.isfinite(ha.of(1))]))]
             summary["h2_minima_sites"] = [int(x) for x in mins]
             summary["h2_minima_predicted"] = pred_in
             _write_csv(out / "harmonics.csv", ["bead", "window_start_s", "window_end_s", "reflection_free"]
@@ -567,6 +569,9 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
                        + [ha.amplitude[:, j] for j in range(ha.harmonic_orders.size)])
             entry = {"drive_hz": f1, "reflection_free_beads": [int(free_sites.min()), last] if free_sites.size else [],
                      "h2_minima_refined": wa.h2_minima_sites(ha, refine=True) if h["n_harmonics"] >= 2 else [],
+                     # minima found when windows holding reflections are kept (not incident-wave nodes)
+                     "h2_minima_all_windows": (wa.h2_minima_sites(ha, reflection_free_only=False)
+                                               if h["n_harmonics"] >= 2 else []),
                      "max_normalised": {f"h{o}": float(np.nanmax(ha.normalised()[:, j])) if np.any(np.isfinite(ha.normalised()[:, j])) else None
                                         for j, o in enumerate(ha.harmonic_orders)},
                      "csv": "harmonics.csv"}

@@ -127,7 +127,7 @@ def plot_harmonics(res, *, predicted_sites=None, measured_minima=None, title: st
     bad = ~res.reflection_free
     if bad.any():
         s = res.sites[bad]
-        ax.axvspan(s.min() - 0.5, s.max() + 0.5, color="0.85", zorder=0, label="no reflection-free window")
+        ax.axvspan(s.min() - 0.5, s.max() + 0.5, color="0.85", zorder=0, label="window holds reflections / wave not established")
     if predicted_sites is not None and len(predicted_sites):
         for i, n in enumerate(predicted_sites):
             ax.axvline(n, color="green", ls="--", lw=1, label="predicted H2 nodes $2l\\pi/\\Delta k$" if i == 0 else None)
