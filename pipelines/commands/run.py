@@ -15,7 +15,7 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     from ..cache import StageCache
-    from ..run import run as run_scene
+    from ..runner import run as run_scene
 
     cache = StageCache(args.cache_dir, enabled=not args.no_cache)
     res = run_scene(args.scene, args.out, progress=not args.quiet, cache=cache)

@@ -16,7 +16,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ..sweep import run_sweep
+    from ..sweeps import run_sweep
 
     if args.workers < 1:
         raise ValueError(f"--workers = {args.workers} is not allowed; need >= 1")

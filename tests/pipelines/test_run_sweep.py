@@ -15,7 +15,7 @@ import pytest
 import xarray as xr
 
 from pipelines.cache import StageCache
-from pipelines.run import run, validate_scene
+from pipelines.runner import run, validate_scene
 
 COUPLED = """
 title = "coupled chain, given loads"
@@ -158,7 +158,7 @@ def test_sweep_interrupted_then_resumed(tmp_path):
 
 
 def test_set_parsing_errors():
-    from pipelines.sweep import parse_set, set_dotted
+    from pipelines.sweeps import parse_set, set_dotted
     assert parse_set("layout.magnet.remanence=1.2:1.45:6").values[-1] == pytest.approx(1.45)
     assert parse_set("loads.F0=1,2.5,3 N").values == (1, 2.5, "3 N")
     with pytest.raises(ValueError, match="KEY="):

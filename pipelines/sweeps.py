@@ -5,7 +5,7 @@
 * every ``--set`` names a dotted key of the scene and its values: ``a:b:n`` (n evenly spaced
   numbers from a to b) or ``v1,v2,...`` (numbers or strings, e.g. ``"10 mm"``);
 * the grid is the Cartesian product; each point is the scene with those keys replaced, run by
-  :func:`pipelines.run.run` in its own directory ``DIR/points/<index>-<hash>/``;
+  :func:`pipelines.run` in its own directory ``DIR/points/<index>-<hash>/``;
 * a finished point writes ``result.json`` (atomically) and is skipped by a re-run with the same
   scene and values; a failed point writes ``error.json`` with the message and does not stop the
   others (a re-run retries it);
@@ -107,7 +107,7 @@ def _write_json(path: Path, obj) -> None:
 
 def run_point(scene: dict, point_dir: str, base_dir: str, values: dict) -> dict:
     """Run one grid point (executed on a dask worker); persists result.json or error.json."""
-    from .run import run  # imported on the worker
+    from .runner import run  # imported on the worker
 
     pdir = Path(point_dir)
     pdir.mkdir(parents=True, exist_ok=True)
@@ -162,7 +162,7 @@ def run_sweep(scene_path: str | Path, sets: list[str], out: str | Path, *, sched
         values = {ax.key: v for ax, v in zip(axes, combo)}
         jobs.append((idx, scene, values, out / "points" / _point_id(idx, scene)))
     # validate every point before any heavy work (a bad value fails fast, naming the key)
-    from .run import validate_scene
+    from .runner import validate_scene
     for idx, scene, values, _ in jobs:
         try:
             validate_scene(scene, base_dir=scene_path.parent)
