@@ -326,8 +326,10 @@ class FieldSolution:
         from skfem import Basis
 
         el = np.arange(self.mesh.t.shape[1]) if elements is None else np.asarray(elements)
-        kw = {"intorder": intorder} if intorder is not None else {"intorder": self.basis.intorder}
-        be = Basis(self.mesh, self.basis.elem, elements=el, **kw)
+        if intorder is None:
+            be = Basis(self.mesh, self.basis.elem, elements=el, quadrature=(self.basis.X, self.basis.W))
+        else:
+            be = Basis(self.mesh, self.basis.elem, elements=el, intorder=intorder)
         g = be.interpolate(self.potential).grad
         H = self.H_applied_model[:, None, None] - g
         return be, H
@@ -385,16 +387,84 @@ class FieldSolution:
             ref[:, i] = loc[:, ok[0]]
         return el[found], ref
 
-    def _H_model_points(self, X):
+    def _recovered_gradient(self):
+        """grad(phi) L2-projected onto continuous Lagrange fields, region by region.
+
+        The raw FE gradient is discontinuous between elements; its local L2 projection onto the
+        same element space (separately in each material region, where grad(phi) is smooth) is a
+        standard gradient recovery (cf. Zienkiewicz & Zhu 1992) that is markedly more accurate at
+        points; the quadrature-point values used by the force stage are NOT recovered.
+        """
+        if getattr(self, "_grec", None) is not None:
+            return self._grec
+        import scipy.sparse.linalg as spla
+        from skfem import Basis, BilinearForm, LinearForm
+
+        @BilinearForm
+        def mass(u, v, w):
+            return u * v
+
+        @LinearForm
+        def load(v, w):
+            return w.g * v
+
+        dim = self.mesh.p.shape[0]
+        rec = {}
+        for name, idx in self.regions.items():
+            if name == "kelvin" or idx.size == 0:
+                continue
+            bs = Basis(self.mesh, self.basis.elem, elements=idx, quadrature=(self.basis.X, self.basis.W))
+            g = bs.interpolate(self.potential).grad
+            M = mass.assemble(bs).tocsr()
+            I = np.unique(bs.element_dofs)
+            MI = M[I][:, I]
+            G = np.zeros((dim, self.basis.N))
+            if dim == 2:
+                lu = spla.splu(MI.tocsc())
+                for c in range(dim):
+                    G[c, I] = lu.solve(load.assemble(bs, g=g[c])[I])
+                if self.model == "axisym" and "axis" in self.scene.boundaries:
+                    # d(phi)/dr = 0 on the axis by symmetry: project the radial component with that constraint
+                    ax = np.intersect1d(self.basis.get_dofs(facets=self.scene.boundaries["axis"]).all(), I)
+                    keep = np.setdiff1d(np.arange(I.size), np.searchsorted(I, ax))
+                    lu0 = spla.splu(MI[keep][:, keep].tocsc())
+                    G[0, I] = 0.0
+                    G[0, I[keep]] = lu0.solve(load.assemble(bs, g=g[0])[I][keep])
+            else:
+                Dinv = sp.diags(1.0 / MI.diagonal())
+                for c in range(dim):
+                    b = load.assemble(bs, g=g[c])[I]
+                    G[c, I], _ = spla.cg(MI, b, rtol=1e-10, M=Dinv, maxiter=2000)
+            rec[name] = G
+        lab = np.full(self.mesh.t.shape[1], "", dtype=object)
+        for name in rec:
+            lab[self.regions[name]] = name
+        self._grec = (rec, lab)
+        return self._grec
+
+    def _H_model_points(self, X, recovered=None):
         e, ref = self._find(X)
         elem = self.basis.elem
-        Ainv = np.linalg.inv(np.moveaxis(self.mesh.mapping().A[:, :, e], 2, 0))
-        g = np.zeros_like(X)
         edofs = self.basis.element_dofs
-        for i in range(edofs.shape[0]):
-            _, dphi = elem.lbasis(ref, i)
-            gi = np.einsum("nji,jn->in", Ainv, dphi)  # inverse-transpose Jacobian
-            g += self.potential[edofs[i, e]] * gi
+        g = np.zeros_like(X)
+        if recovered is None:  # recovery pays in 2D; in 3D it costs more than it gains (benchmarks)
+            recovered = self.model != "3d"
+        if recovered:
+            rec, lab = self._recovered_gradient()
+            labs = lab[e]
+            for i in range(edofs.shape[0]):
+                phi_i, _ = elem.lbasis(ref, i)
+                d = edofs[i, e]
+                for name, G in rec.items():
+                    sel = labs == name
+                    if sel.any():
+                        g[:, sel] += G[:, d[sel]] * phi_i[sel]
+        else:
+            Ainv = np.linalg.inv(np.moveaxis(self.mesh.mapping().A[:, :, e], 2, 0))
+            for i in range(edofs.shape[0]):
+                _, dphi = elem.lbasis(ref, i)
+                gi = np.einsum("nji,jn->in", Ainv, dphi)  # inverse-transpose Jacobian
+                g += self.potential[edofs[i, e]] * gi
         H = self.H_applied_model[:, None] - g
         return e, H
 
@@ -410,18 +480,25 @@ class FieldSolution:
         er_x, er_z = np.where(r > 0, dx / safe, 1.0), np.where(r > 0, dz / safe, 0.0)
         return np.column_stack([V[0] * er_x, V[1], V[0] * er_z])
 
-    def H(self, points) -> np.ndarray:
-        """Magnetic field H (A/m), shape (n, 3), at thesis points (n, 3) in m."""
+    def H(self, points, recovered=None) -> np.ndarray:
+        """Magnetic field H (A/m), shape (n, 3), at thesis points (n, 3) in m.
+
+        ``recovered=True`` evaluates the region-wise L2-projected gradient (more accurate at
+        points); ``False`` the raw element gradient; ``None`` (default) recovers in 2D only.
+        """
         P = np.atleast_2d(np.asarray(points, float))
         X = self.scene.to_model_coordinates(P)
-        _, H = self._H_model_points(X)
+        _, H = self._H_model_points(X, recovered)
         return self._model_to_thesis(H, P)
 
-    def B(self, points) -> np.ndarray:
-        """Flux density B (T), shape (n, 3), at thesis points (n, 3) in m (Bz = 0 in planar)."""
+    def B(self, points, recovered=None) -> np.ndarray:
+        """Flux density B (T), shape (n, 3), at thesis points (n, 3) in m (Bz = 0 in planar).
+
+        ``recovered`` as in :meth:`H`.
+        """
         P = np.atleast_2d(np.asarray(points, float))
         X = self.scene.to_model_coordinates(P)
-        e, H = self._H_model_points(X)
+        e, H = self._H_model_points(X, recovered)
         mu = self.mu_r_at(e, np.linalg.norm(H, axis=0)[:, None])[:, 0]
         br, _ = self._element_material_arrays()
         B = MU0 * mu[None] * H + br[:, e]

@@ -19,7 +19,7 @@ rejected.
 Sizes are controlled by ONE dimensionless ``resolution`` (1 = default, 2 = twice finer):
 ``h_body = L_min / (4 resolution)`` on and inside the bodies (``L_min`` = smallest body
 dimension), ``h_contact = h_body / 8`` at contact points and ``min(h_body, max(gap/2, h_contact))``
-in gaps narrower than ``h_body``; the size grows linearly (slope ``grading`` = 0.3) with the
+in gaps narrower than ``h_body``; the size grows linearly (slope ``grading`` = 0.2) with the
 distance from those features up to ``h_far`` = outer radius / (6 resolution) at the outer boundary.
 
 Open boundary
@@ -303,7 +303,7 @@ def _outer_entities(gmsh, dimtags, c, R, model):
 
 
 def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | None = None,
-               center=None, kelvin: bool = False, grading: float = 0.3,
+               center=None, kelvin: bool = False, grading: float = 0.2,
                contact_refinement: float = 8.0) -> SceneMesh:
     """Mesh ``bodies`` and the surrounding air for one field model.
 
