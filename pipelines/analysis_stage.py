@@ -417,6 +417,82 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
                  plots: bool = True) -> dict:
     """Run the analyses requested in ``section`` and write their files into ``out_dir``.
 
+    ``analysis.dof`` may be a list (e.g. ``["uy", "phiz"]``: the transverse motion the vibrometer
+    sees and the rotation it cannot): each component is analysed with file names suffixed
+    ``_<dof>``; the top-level summary keys come from the first one, and
+    ``analysis.polarisation_at_carrier`` compares the components' surface amplitudes (u, R phi)
+    at the drive frequency with the analytic polarisation of the branch.
+    """
+    dof = section.get("dof") if isinstance(section, Mapping) else None
+    if not isinstance(dof, list):
+        return _run_analysis_one(data, section, out_dir, context=context, plots=plots, tag="")
+    if not dof or not all(isinstance(d, str) for d in dof):
+        raise ValueError(f"analysis.dof = {dof!r}: expected a component name or a list of names")
+    ctx = context if context is not None else context_from_dataset(data)
+    per = {}
+    for d in dof:
+        per[d] = _run_analysis_one(data, dict(section, dof=d), out_dir, context=ctx, plots=plots, tag=f"_{d}")
+    first = per[dof[0]]
+    summary = {k: v for k, v in first.items() if k != "analysis"}
+    summary["analysis"] = {"per_dof": {d: r["analysis"] for d, r in per.items()}}
+    pol = _polarisation_at_carrier(data, section, dof, ctx)
+    if pol is not None:
+        summary["analysis"]["polarisation_at_carrier"] = pol
+    summary["analysis"]["warnings"] = [w for r in per.values() for w in r["analysis"]["warnings"]]
+    summary["analysis"]["notes"] = list(ctx.notes)
+    return summary
+
+
+def _polarisation_at_carrier(data, section, dofs, ctx) -> dict | None:
+    """Surface-amplitude fractions |u|^2, |R phi|^2 at the drive frequency, summed over the analysed beads."""
+    f1 = (ctx.drive or {}).get("frequency")
+    if f1 is None or ctx.radius_m is None:
+        return None
+    opts = parse_analysis_section(dict(section, dof=None))
+    amps = {}
+    for d in dofs:
+        fld = wa.as_space_time(data, variable=opts["variable"], dof=d, spacing_m=opts["spacing"] or ctx.spacing_m)
+        if opts["beads"]:
+            fld = fld.select_sites(opts["beads"])
+        # sum over beads: in a standing pattern u ~ cos(k n) while R phi ~ sin(k n), so one bead's
+        # ratio depends on its position; the sum over many beads does not
+        lever = ctx.radius_m if d.startswith("phi") else 1.0
+        amps[d] = sum((lever * wa.amplitude_spectrum(fld, int(b)).at(f1)) ** 2 for b in fld.sites)
+        beads = [int(fld.sites[0]), int(fld.sites[-1])]
+    tot = sum(amps.values())
+    if not tot > 0:
+        return None
+    out = {"frequency_hz": float(f1), "beads": beads, "definition": "|u|^2 and |R phi|^2 fractions, summed over beads",
+           "measured_fraction": {d: float(v / tot) for d, v in amps.items()}}
+    try:
+        disp = chain_branches(ctx, opts)
+    except ValueError:
+        disp = None
+    if disp is not None:
+        comp0 = dofs[0]
+        plane = opts["plane"] or _PLANE_OF.get(comp0, ("sagittal", comp0))[0]
+        pd = disp.planes.get(plane)
+        if pd is not None and all(d in pd.components for d in dofs):
+            idx = [list(pd.components).index(d) for d in dofs]
+            best = None
+            for j in range(pd.f_hz.shape[1]):
+                f = pd.f_hz[:, j]
+                cross = np.flatnonzero(np.diff(np.sign(f - f1)) != 0)
+                for i in cross:
+                    frac = pd.polarisation[i, j, idx]
+                    share = float(frac.sum())
+                    if best is None or share > best[0]:
+                        best = (share, j, pd.polarisation[i, j])
+            if best is not None:
+                out["analytic_fraction"] = {d: float(best[2][list(pd.components).index(d)]) for d in dofs}
+                out["analytic_branch"] = int(best[1])
+    return out
+
+
+def _run_analysis_one(data, section: Mapping[str, Any], out_dir, *, context: AnalysisContext | None = None,
+                      plots: bool = True, tag: str = "") -> dict:
+    """Run the analyses requested in ``section`` and write their files into ``out_dir``.
+
     Parameters
     ----------
     data : xarray.Dataset | SpaceTimeField
@@ -472,8 +548,8 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always", wa.AnalysisWarning)
         if plots:
-            wplots.save_figure(wplots.plot_space_time(fld, title=f"{fld.quantity} along the chain"), out / "space_time.png")
-            details["space_time_png"] = "space_time.png"
+            wplots.save_figure(wplots.plot_space_time(fld, title=f"{fld.quantity} along the chain"), out / f"space_time{tag}.png")
+            details["space_time_png"] = f"space_time{tag}.png"
         if opts["dispersion_map"] is not None:
             m = opts["dispersion_map"]
             dmap = wa.dispersion_map(fld, time_window=m["time_window"], space_window=m["space_window"],
@@ -489,11 +565,11 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
                 fig = wplots.plot_dispersion_map(dmap, branches=br, db_range=m["db_range"], label_components=names,
                                                  title=f"2D-FFT of {fld.quantity}, beads {fld.sites[0]}-{fld.sites[-1]}"
                                                  + (f" ({plane} branches)" if br else ""))
-                wplots.save_figure(fig, out / "dispersion_map.png")
-                entry["png"] = "dispersion_map.png"
+                wplots.save_figure(fig, out / f"dispersion_map{tag}.png")
+                entry["png"] = f"dispersion_map{tag}.png"
             f_r, k_r, a_r = dmap.ridge(direction="forward", rel_threshold=0.1)
-            _write_csv(out / "dispersion_ridge.csv", ["f_hz", "k_rad_m", "amplitude"], [f_r, k_r, a_r])
-            entry["ridge_csv"] = "dispersion_ridge.csv"
+            _write_csv(out / f"dispersion_ridge{tag}.csv", ["f_hz", "k_rad_m", "amplitude"], [f_r, k_r, a_r])
+            entry["ridge_csv"] = f"dispersion_ridge{tag}.csv"
             details["dispersion_map"] = entry
 
         if opts["group_velocity"] is not None:
@@ -522,8 +598,8 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
                 fig = wplots.plot_group_velocity(list(res), [r.velocity_m_s for r in res.values()],
                                                  errors=[r.stderr_m_s for r in res.values()], analytic=analytic,
                                                  title=f"group velocity of {fld.quantity}")
-                wplots.save_figure(fig, out / "group_velocity.png")
-                entry["png"] = "group_velocity.png"
+                wplots.save_figure(fig, out / f"group_velocity{tag}.png")
+                entry["png"] = f"group_velocity{tag}.png"
             details["group_velocity"] = entry
 
         if opts["harmonics"] is not None:
@@ -563,7 +639,7 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
             pred_in = [float(p) for p in pred if p <= int(np.max(ha.sites[np.isfinite(ha.of(1))]))]
             summary["h2_minima_sites"] = [int(x) for x in mins]
             summary["h2_minima_predicted"] = pred_in
-            _write_csv(out / "harmonics.csv", ["bead", "window_start_s", "window_end_s", "reflection_free"]
+            _write_csv(out / f"harmonics{tag}.csv", ["bead", "window_start_s", "window_end_s", "reflection_free"]
                        + [f"amplitude_h{o}" for o in ha.harmonic_orders],
                        [ha.sites, ha.window_start_s, ha.window_end_s, ha.reflection_free.astype(int)]
                        + [ha.amplitude[:, j] for j in range(ha.harmonic_orders.size)])
@@ -574,12 +650,12 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
                                                if h["n_harmonics"] >= 2 else []),
                      "max_normalised": {f"h{o}": float(np.nanmax(ha.normalised()[:, j])) if np.any(np.isfinite(ha.normalised()[:, j])) else None
                                         for j, o in enumerate(ha.harmonic_orders)},
-                     "csv": "harmonics.csv"}
+                     "csv": f"harmonics{tag}.csv"}
             if plots:
                 fig = wplots.plot_harmonics(ha, predicted_sites=pred_in, measured_minima=mins,
                                             title=f"harmonics of {f1 / 1e3:g} kHz in {fld.quantity}")
-                wplots.save_figure(fig, out / "harmonics.png")
-                entry["png"] = "harmonics.png"
+                wplots.save_figure(fig, out / f"harmonics{tag}.png")
+                entry["png"] = f"harmonics{tag}.png"
             details["harmonics"] = entry
 
         if opts["spectrum"] is not None:
@@ -591,21 +667,30 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
                 sp = wa.amplitude_spectrum(fld, b, t_start_s=tw[0], t_end_s=tw[1])
                 j = int(np.argmax(sp.amplitude))
                 e = {"peak_hz": float(sp.frequency_hz[j]), "peak_amplitude": float(sp.amplitude[j]),
-                     "csv": f"spectrum_bead{b}.csv"}
+                     "csv": f"spectrum_bead{b}{tag}.csv"}
+                if "frequency" in drive:
+                    # largest bin within one resolution cell of each harmonic of the drive
+                    amps = {}
+                    for h in (1, 2, 3):
+                        fh = h * float(drive["frequency"])
+                        if fh < sp.frequency_hz[-1]:
+                            near = np.abs(sp.frequency_hz - fh) <= sp.resolution_hz
+                            amps[f"h{h}"] = float(sp.amplitude[near].max())
+                    e["harmonics_amplitude"] = amps
                 _write_csv(out / e["csv"], ["f_hz", "amplitude"], [sp.frequency_hz, sp.amplitude])
                 if plots:
                     marks = [h * drive["frequency"] for h in (1, 2, 3)] if "frequency" in drive else None
                     fig = wplots.plot_spectrum(sp, f_max_hz=s["f_max"], marks_hz=marks,
                                                title=f"spectrum of {fld.quantity} at bead {b}")
-                    wplots.save_figure(fig, out / f"spectrum_bead{b}.png")
-                    e["png"] = f"spectrum_bead{b}.png"
+                    wplots.save_figure(fig, out / f"spectrum_bead{b}{tag}.png")
+                    e["png"] = f"spectrum_bead{b}{tag}.png"
                 if s["spectrogram"] is not None:
                     sg = wa.spectrogram(fld, b, segment_s=s["spectrogram"])
                     if plots:
                         fig = wplots.plot_spectrogram(sg, f_max_hz=s["f_max"],
                                                       title=f"spectrogram of {fld.quantity} at bead {b}")
-                        wplots.save_figure(fig, out / f"spectrogram_bead{b}.png")
-                        e["spectrogram_png"] = f"spectrogram_bead{b}.png"
+                        wplots.save_figure(fig, out / f"spectrogram_bead{b}{tag}.png")
+                        e["spectrogram_png"] = f"spectrogram_bead{b}{tag}.png"
                 entry[str(b)] = e
             details["spectrum"] = entry
 
@@ -620,8 +705,8 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
             kf = ck.forward_rad_m
             entry = {"frequency_hz": list(map(float, ck.frequency_hz)), "re_k_rad_m": [float(np.real(x)) for x in kf],
                      "attenuation_np_m": [float(x) for x in ck.attenuation_np_m],
-                     "residual": [float(x) for x in ck.residual], "csv": "complex_k.csv"}
-            _write_csv(out / "complex_k.csv", ["f_hz", "re_k_rad_m", "attenuation_np_m", "residual"],
+                     "residual": [float(x) for x in ck.residual], "csv": f"complex_k{tag}.csv"}
+            _write_csv(out / f"complex_k{tag}.csv", ["f_hz", "re_k_rad_m", "attenuation_np_m", "residual"],
                        [ck.frequency_hz, np.real(kf), ck.attenuation_np_m, ck.residual])
             ref = None
             if comp == "ux" and plane == "sagittal" and ctx.contact_k_n is not None and ctx.mass_kg:
@@ -634,8 +719,8 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
             if plots:
                 fig = wplots.plot_complex_k(ck, spacing_m=fld.spacing_m, reference=ref,
                                             title=f"complex k from {fld.quantity}")
-                wplots.save_figure(fig, out / "complex_k.png")
-                entry["png"] = "complex_k.png"
+                wplots.save_figure(fig, out / f"complex_k{tag}.png")
+                entry["png"] = f"complex_k{tag}.png"
             details["complex_k"] = entry
         caught = [str(w.message) for w in rec if issubclass(w.category, wa.AnalysisWarning)]
     details["warnings"] = caught
