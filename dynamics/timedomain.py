@@ -51,7 +51,7 @@ from __future__ import annotations
 import json
 import math
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import scipy.linalg as sla
@@ -59,7 +59,8 @@ import scipy.sparse as sp
 
 from . import _kernels as _k
 from . import contact as hm
-from .lattice import DOF_NAMES, SUBSTRATE, Contact, Network, mass_vector, stiffness_matrix
+from .lattice import (DOF_NAMES, SUBSTRATE, ContactArrays, Network, contact_arrays, contact_element_matrices,
+                      mass_vector)
 
 MODELS = ("linear", "nonlinear", "fpu")
 INTEGRATORS = ("verlet", "rk4", "exact", "dop853")
@@ -233,45 +234,55 @@ def direction_vector(direction) -> np.ndarray:
     return _unit(direction, "drive.direction")
 
 
-def _actuator_normal(net: Network, driver: Driver) -> np.ndarray:
+def _actuator_normal(net: Network, ca: ContactArrays, driver: Driver) -> np.ndarray:
     if driver.normal is not None:
         return _unit(driver.normal, "driver.normal")
-    ns = [c.normal if c.i == driver.bead else -c.normal
-          for c in net.contacts if c.j != SUBSTRATE and driver.bead in (c.i, c.j)]
-    if not ns:
-        raise ValueError(f"driver bead {driver.bead} touches no other bead; give driver.normal explicitly")
-    s = -np.sum(ns, axis=0)
+    b = driver.bead
+    pair = ca.j >= 0
+    out_i = pair & (ca.i == b)
+    out_j = pair & (ca.j == b)
+    if not (out_i.any() or out_j.any()):
+        raise ValueError(f"driver bead {b} touches no other bead; give driver.normal explicitly")
+    s = -(ca.normal[out_i].sum(axis=0) - ca.normal[out_j].sum(axis=0))
     if np.linalg.norm(s) < 1e-9:
-        raise ValueError(f"driver bead {driver.bead} has no free side (its contact normals cancel); give driver.normal explicitly")
+        raise ValueError(f"driver bead {b} has no free side (its contact normals cancel); give driver.normal explicitly")
     return s / np.linalg.norm(s)
 
 
-def _far_end_walls(net: Network, driver_bead: int) -> list:
-    """Contacts to a fixed wall on the free side of every end bead (one bead contact) but the driver.
+def _cat_contacts(*parts: ContactArrays) -> ContactArrays:
+    return ContactArrays(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(ContactArrays)))
 
-    The wall takes the stiffness, load and Hertz coefficient of the end bead's only contact:
+
+def _wall_contacts(net: Network, ca: ContactArrays, driver_bead: int) -> ContactArrays:
+    """Fixed walls on the free side of every end bead (one bead contact) but the driver.
+
+    Each wall takes the stiffness, load and Hertz coefficient of the end bead's only contact:
     a rigid, immovable neighbour (the thesis' u_(N+1) = 0).
     """
-    walls = []
-    for b in range(net.n_beads):
-        if b == driver_bead:
-            continue
-        cs = [c for c in net.contacts if c.j != SUBSTRATE and b in (c.i, c.j)]
-        if len(cs) == 1:
-            c = cs[0]
-            n_out = -(c.normal if c.i == b else -c.normal)
-            walls.append(Contact(b, SUBSTRATE, n_out, c.k_n, c.k_s, c.k_t, c.load, c.hertz_A))
-    return walls
+    pair = np.nonzero(ca.j >= 0)[0]
+    deg = np.bincount(ca.i[pair], minlength=net.n_beads) + np.bincount(ca.j[pair], minlength=net.n_beads)
+    ends = [b for b in np.nonzero(deg == 1)[0] if b != driver_bead]
+    sel, nrm, bead = [], [], []
+    for b in ends:
+        c = pair[(ca.i[pair] == b) | (ca.j[pair] == b)][0]
+        sel.append(c)
+        bead.append(b)
+        nrm.append(-ca.normal[c] if ca.i[c] == b else ca.normal[c])
+    sel = np.array(sel, dtype=np.int64)
+    nrm = np.array(nrm, dtype=float).reshape(-1, 3)
+    Rb = net.radii[np.array(bead, dtype=np.int64)] if bead else np.zeros(0)
+    return ContactArrays(np.array(bead, dtype=np.int64), np.full(len(bead), SUBSTRATE, dtype=np.int64), nrm,
+                         Rb[:, None] * nrm, np.zeros((len(bead), 3)), ca.k_n[sel], ca.k_s[sel], ca.k_t[sel],
+                         ca.load[sel], ca.hertz_A[sel], np.zeros(len(bead), dtype=np.int64))
 
 
-def _check_connected(net: Network, driver_bead: int) -> None:
+def _check_connected(net: Network, ca: ContactArrays, driver_bead: int) -> None:
+    live = (np.maximum(np.maximum(ca.k_n, ca.k_s), ca.k_t) > 0) | (ca.hertz_A > 0)
     touched = np.zeros(net.n_beads, dtype=bool)
     touched[driver_bead] = True
-    for c in net.contacts:
-        if max(c.k_n, c.k_s, c.k_t) > 0 or c.hertz_A > 0:
-            touched[c.i] = True
-            if c.j >= 0:
-                touched[c.j] = True
+    touched[ca.i[live]] = True
+    jj = ca.j[live]
+    touched[jj[jj >= 0]] = True
     if not touched.all():
         b = int(np.nonzero(~touched)[0][0])
         raise ValueError(f"bead {b} is in no contact: it would float as a free rigid body (ill-posed); "
@@ -304,6 +315,53 @@ def _select_dofs(net: Network, normals: np.ndarray, drive_dir: np.ndarray, reque
     return cands
 
 
+def _slice(ca: ContactArrays, s: slice) -> ContactArrays:
+    return ContactArrays(*(getattr(ca, f.name)[s] for f in fields(ContactArrays)))
+
+
+def _assemble_subset(ca: ContactArrays, lin_normal: np.ndarray, comps: tuple, n_beads: int, chunk: int = 10000):
+    """Linear stiffness restricted to the DOF subset, and the largest coupling to the rest.
+
+    Element matrices come from :func:`dynamics.lattice.contact_element_matrices` (the one
+    contact model), processed in chunks so memory stays O(chunk) even for 10^6 contacts.
+
+    Returns (K_sub (n, n) CSR with every linear spring, largest |entry| of the full stiffness
+    (all springs) coupling kept and discarded DOFs, largest |entry| overall).
+    """
+    nk = len(comps)
+    loc = np.array(list(comps) + [6 + c for c in comps])
+    other = np.setdiff1d(np.arange(12), loc)
+    rows, cols, vals = [], [], []
+    off_max, all_max = 0.0, 0.0
+    for s0 in range(0, ca.i.size, chunk):
+        part = _slice(ca, slice(s0, s0 + chunk))
+        Kall = contact_element_matrices(part)
+        # the normal spring alone is rank one: n . Delta = g . q with g = [-n, 0, n, 0] (the lever
+        # arms are parallel to n, so rotations do not change the normal gap)
+        g = np.concatenate([-part.normal, np.zeros_like(part.normal), part.normal, np.zeros_like(part.normal)], axis=1)
+        Kn = part.k_n[:, None, None] * g[:, :, None] * g[:, None, :]
+        wall = part.j < 0
+        # the fixed body's DOFs do not exist: zero them before looking at couplings
+        Kall[wall, 6:, :] = 0.0
+        Kall[wall, :, 6:] = 0.0
+        all_max = max(all_max, float(np.abs(Kall).max(initial=0.0)))
+        off_max = max(off_max, float(np.abs(Kall[:, loc[:, None], other[None, :]]).max(initial=0.0)))
+        Klin = Kall - Kn * (1.0 - lin_normal[s0:s0 + chunk, None, None])
+        blk = Klin[:, loc[:, None], loc[None, :]]  # (c, 2 nk, 2 nk)
+        red = np.concatenate([part.i[:, None] * nk + np.arange(nk), np.where(wall[:, None], -1, part.j[:, None] * nk + np.arange(nk))], axis=1)
+        r = np.broadcast_to(red[:, :, None], blk.shape)
+        c = np.broadcast_to(red[:, None, :], blk.shape)
+        keep = (r >= 0) & (c >= 0) & (blk != 0.0)
+        rows.append(r[keep])
+        cols.append(c[keep])
+        vals.append(blk[keep])
+    n = n_beads * nk
+    K = sp.coo_matrix((np.concatenate(vals) if vals else np.zeros(0),
+                       (np.concatenate(rows) if rows else np.zeros(0, int), np.concatenate(cols) if cols else np.zeros(0, int))),
+                      shape=(n, n)).tocsr()
+    return K, off_max, all_max
+
+
 def build_system(net: Network, *, model: str = "linear", drive_direction="x", driver: Driver = Driver(),
                  damping_tau: float | None = None, rotational_damping_tau: float | None = None,
                  far_end: str = "free", dofs: str = "auto") -> System:
@@ -324,6 +382,12 @@ def build_system(net: Network, *, model: str = "linear", drive_direction="x", dr
     far_end : {"free", "fixed"}
         ``"fixed"`` ties every end bead other than the driver to a rigid wall.
     dofs : {"auto", "longitudinal", "sagittal", "full"}
+
+    Notes
+    -----
+    The actuator is a contact of the driver bead with a moving body: normal stiffness K_g,
+    shear K'_g at the contact point r = R n_act. Moving that body by w = u_act d exerts the
+    force b u_act with b = K_act[:, translations of the driver] d.
     """
     if model not in MODELS:
         raise ValueError(f"simulate.model = {model!r} is not allowed; choose one of: {', '.join(MODELS)}")
@@ -338,60 +402,52 @@ def build_system(net: Network, *, model: str = "linear", drive_direction="x", dr
         raise ValueError("simulate: the network is a periodic cell; the time domain needs a finite structure")
     if not (0 <= driver.bead < net.n_beads):
         raise ValueError(f"driver.bead = {driver.bead!r} is outside 0..{net.n_beads - 1}")
-    _check_connected(net, driver.bead)
+    ca0 = contact_arrays(net)
+    _check_connected(net, ca0, driver.bead)
     d_dir = direction_vector(drive_direction)
-    n_act = _actuator_normal(net, driver)
-
-    contacts = list(net.contacts)
-    if far_end == "fixed":
-        contacts += _far_end_walls(net, driver.bead)
-    net_ext = Network(net.beads, tuple(contacts))
-    act = Contact(driver.bead, SUBSTRATE, n_act, driver.K_g, driver.K_g_shear, 0.0)
-    net_act = Network(net.beads, (act,))
-    K_act = stiffness_matrix(net_act)
-    d0 = 6 * driver.bead
-    b_full = np.asarray(K_act[:, d0:d0 + 3] @ d_dir).reshape(-1)
+    n_act = _actuator_normal(net, ca0, driver)
+    ca = _cat_contacts(ca0, _wall_contacts(net, ca0, driver.bead)) if far_end == "fixed" else ca0
+    nb = net.n_beads
+    R_d = net.beads[driver.bead].radius
+    act = ContactArrays(np.array([driver.bead]), np.array([SUBSTRATE]), n_act[None, :], R_d * n_act[None, :],
+                        np.zeros((1, 3)), np.array([driver.K_g]), np.array([driver.K_g_shear]), np.zeros(1),
+                        np.zeros(1), np.zeros(1), np.zeros(1, dtype=np.int64))
+    K_act6 = contact_element_matrices(act)[0, :6, :6]  # driver block, [u, phi]
+    b6 = K_act6[:, :3] @ d_dir
 
     nonlinear = model != "linear"
-    is_nl = np.array([nonlinear and c.hertz_A > 0 and c.load > 0 for c in contacts], dtype=bool)
-    lin_normal = Network(net.beads, tuple(c for c, f in zip(contacts, is_nl) if not f))
-    K_full = (stiffness_matrix(net_ext, parts=("shear", "torsion"))
-              + stiffness_matrix(lin_normal, parts=("normal",)) + K_act).tocsr()
-    nl_contacts = [c for c, f in zip(contacts, is_nl) if f]
-    rows, cols, vals = [], [], []
-    for r, c in enumerate(nl_contacts):
-        for k in range(3):
-            if c.normal[k] != 0.0:
-                rows += [r]
-                cols += [6 * c.i + k]
-                vals += [c.normal[k]]
-                if c.j >= 0:
-                    rows += [r]
-                    cols += [6 * c.j + k]
-                    vals += [-c.normal[k]]
-    G_full = sp.csr_matrix((vals, (rows, cols)), shape=(len(nl_contacts), net.n_dofs))
+    is_nl = nonlinear & (ca.hertz_A > 0) & (ca.load > 0)
+    lin_normal = (~is_nl).astype(float)
 
-    # DOF subset, cheapest first, verified on the full tangent (all springs) and the drive
-    K_all = (stiffness_matrix(net_ext) + K_act).tocsr()
-    normals = np.array([c.normal for c in contacts] + [n_act])
-    kscale = abs(K_all).max() or 1.0
+    normals = np.concatenate([ca.normal, n_act[None, :]])
     chosen = None
     for cand in _select_dofs(net, normals, d_dir, dofs):
-        keep = np.zeros(net.n_dofs, dtype=bool)
-        for c in cand.components:
-            keep[c::6] = True
-        off = K_all[keep][:, ~keep]
-        goff = G_full[:, ~keep]
-        if ((off.nnz == 0 or abs(off).max() <= 1e-12 * kscale) and np.all(np.abs(b_full[~keep]) <= 1e-12 * max(1.0, np.abs(b_full).max()))
-                and (goff.nnz == 0 or abs(goff).max() <= 1e-12)):
+        K, off, kmax = _assemble_subset(ca, lin_normal, cand.components, nb)
+        keep6 = np.zeros(6, dtype=bool)
+        keep6[list(cand.components)] = True
+        # the actuator contact: its driver block restricted to the subset, and its couplings
+        kc = list(cand.components)
+        nkc = len(kc)
+        dofs_d = driver.bead * nkc + np.arange(nkc)
+        K = (K + sp.coo_matrix((K_act6[np.ix_(kc, kc)].reshape(-1), (np.repeat(dofs_d, nkc), np.tile(dofs_d, nkc))),
+                               shape=K.shape)).tocsr()
+        off = max(off, float(np.abs(K_act6[np.ix_(keep6, ~keep6)]).max(initial=0.0)))
+        kmax = max(kmax, float(np.abs(K_act6).max()))
+        b_off = np.abs(b6[~keep6]).max(initial=0.0)
+        # G couples only translations along the normals: the candidate test on normals covers it
+        g_off = np.abs(ca.normal[is_nl][:, [k for k in range(3) if not keep6[k]]]).max(initial=0.0)
+        if off <= 1e-12 * max(kmax, 1e-300) and b_off <= 1e-12 * max(np.abs(b6).max(), 1e-300) and g_off <= 1e-12:
             chosen = cand
             break
     if chosen is None:
         raise ValueError(f"dofs = {dofs!r}: the requested subset does not decouple from the other DOFs for this network and drive")
-    idx = np.nonzero(keep)[0]
+    comps = chosen.components
+    nk = len(comps)
+    full_index = (6 * np.arange(nb)[:, None] + np.array(comps)[None, :]).reshape(-1)
+    pos = {c: p for p, c in enumerate(comps)}
 
     m = mass_vector(net)
-    gam = np.zeros(net.n_dofs)
+    gam = np.zeros(6 * nb)
     if damping_tau is not None:
         for c in range(3):
             gam[c::6] = 1.0 / damping_tau
@@ -400,31 +456,50 @@ def build_system(net: Network, *, model: str = "linear", drive_direction="x", dr
             gam[c::6] = 1.0 / rotational_damping_tau
     g_l = 0.0 if driver.tau_g is None else 1.0 / driver.tau_g
     g_s = 0.0 if driver.tau_g_shear is None else 1.0 / driver.tau_g_shear
+    d0 = 6 * driver.bead
     for c in range(3):
         gam[d0 + c] = g_l * n_act[c] ** 2 + g_s * (1.0 - n_act[c] ** 2)
+    b = np.zeros(nb * nk)
+    for c in comps:
+        b[driver.bead * nk + pos[c]] = b6[c]
 
-    K = K_full[idx][:, idx].tocsr()
-    K.eliminate_zeros()
-    G = G_full[:, idx].tocsr()
-    A = np.array([c.hertz_A for c in nl_contacts], dtype=float)
-    F0 = np.array([c.load for c in nl_contacts], dtype=float)
-    if len(nl_contacts):
+    # G: xi_c = n_c . (u_i - u_j) on the kept translations
+    sel = np.nonzero(is_nl)[0]
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        if k not in pos:
+            continue
+        nkc = ca.normal[sel, k]
+        nz = nkc != 0.0
+        r = np.arange(sel.size)[nz]
+        rows += [r]
+        cols += [ca.i[sel][nz] * nk + pos[k]]
+        vals += [nkc[nz]]
+        jn = nz & (ca.j[sel] >= 0)
+        rows += [np.arange(sel.size)[jn]]
+        cols += [ca.j[sel][jn] * nk + pos[k]]
+        vals += [-nkc[jn]]
+    cat = lambda x, dt_: np.concatenate(x) if x else np.zeros(0, dtype=dt_)  # noqa: E731
+    G = sp.csr_matrix((cat(vals, float), (cat(rows, int), cat(cols, int))), shape=(sel.size, nb * nk))
+    A = ca.hertz_A[sel]
+    F0 = ca.load[sel]
+    if sel.size:
         k2, k3, k4 = (np.asarray(x, dtype=float) for x in hm.hertz_expansion(F0, A))
         dd0 = (F0 / A) ** (2.0 / 3.0)
     else:
         k2 = k3 = k4 = dd0 = np.zeros(0)
-    kind = np.full(len(nl_contacts), _k.NL_HERTZ if model == "nonlinear" else _k.NL_FPU, dtype=np.int64)
-    system = System(net, model, chosen, idx, 1.0 / m[idx], gam[idx], K, G, kind,
-                    {"A": A, "d0": dd0, "F0": F0, "k2": k2, "k3": k3, "k4": k4}, b_full[idx])
+    kind = np.full(sel.size, _k.NL_HERTZ if model == "nonlinear" else _k.NL_FPU, dtype=np.int64)
+    system = System(net, model, chosen, full_index, 1.0 / m[full_index], gam[full_index], K, G, kind,
+                    {"A": A, "d0": dd0, "F0": F0, "k2": k2, "k3": k3, "k4": k4}, b)
     system.info = {"actuator_normal": n_act.tolist(), "drive_direction": d_dir.tolist(), "far_end": far_end,
-                   "n_contacts": len(contacts), "n_nonlinear_contacts": len(nl_contacts),
+                   "n_contacts": int(ca.i.size), "n_nonlinear_contacts": int(sel.size),
                    "damping_tau": damping_tau, "rotational_damping_tau": rotational_damping_tau,
                    "driver": driver.describe()}
-    system.chain = _chain_form(system, net, contacts, is_nl, driver)
+    system.chain = _chain_form(system, net, ca, is_nl, driver)
     return system
 
 
-def _chain_form(sys_: System, net: Network, contacts, is_nl, driver) -> dict | None:
+def _chain_form(sys_: System, net: Network, ca: ContactArrays, is_nl: np.ndarray, driver: Driver) -> dict | None:
     """Arrays of :func:`dynamics._kernels.chain_verlet` if the reduced system is a nearest-
     neighbour chain driven at DOF 0 (one DOF per bead, contacts (b, b+1), optional far wall).
 
@@ -438,46 +513,38 @@ def _chain_form(sys_: System, net: Network, contacts, is_nl, driver) -> dict | N
     pos = net.positions[:, e]
     if n < 2 or not np.all(np.diff(pos) > 0):
         return None
-    kind = np.full(n, -1, dtype=np.int64)
-    slot_nl = np.zeros(n, dtype=bool)
-    arr = {k: np.zeros(n) for k in ("A", "d0", "F0", "k2", "k3", "k4")}
-    for c, nl in zip(contacts, is_nl):
-        if c.j == SUBSTRATE:
-            if c.i != n - 1 or c.normal[e] <= 0:
-                return None
-            slot = n - 1
-        else:
-            i, j = (c.i, c.j) if c.normal[e] > 0 else (c.j, c.i)
-            if j != i + 1:
-                return None
-            slot = i
-        if kind[slot] >= 0:
-            return None
-        if nl:
-            A, F0 = c.hertz_A, c.load
-            k2, k3, k4 = (float(x) for x in hm.hertz_expansion(F0, A))
-            arr["A"][slot], arr["F0"][slot], arr["d0"][slot] = A, F0, (F0 / A) ** (2 / 3)
-            arr["k2"][slot], arr["k3"][slot], arr["k4"][slot] = k2, k3, k4
-            kind[slot] = _k.NL_HERTZ if sys_.model == "nonlinear" else _k.NL_FPU
-            slot_nl[slot] = True
-        else:
-            arr["k2"][slot] = c.k_n
-            kind[slot] = _k.NL_FPU
-    if np.any(kind[:-1] < 0):
+    wall = ca.j < 0
+    if np.any(wall & ((ca.i != n - 1) | (ca.normal[:, e] <= 0))):
         return None
-    # linear part of the generic assembly, rebuilt from the chain arrays
-    Kc = sp.lil_matrix((n, n))
-    for s in range(n):
-        if kind[s] >= 0 and not slot_nl[s]:
-            k = arr["k2"][s]
-            Kc[s, s] += k
-            if s < n - 1:
-                Kc[s + 1, s + 1] += k
-                Kc[s, s + 1] -= k
-                Kc[s + 1, s] -= k
-    k_left = float(sys_.K[0, 0] - Kc[0, 0])
-    Kc[0, 0] += k_left
-    diff = (sys_.K - Kc.tocsr())
+    fwd = ca.normal[:, e] > 0
+    lo = np.where(fwd, ca.i, ca.j)
+    hi = np.where(fwd, ca.j, ca.i)
+    if np.any(~wall & (hi != lo + 1)):
+        return None
+    slot = np.where(wall, n - 1, lo)
+    if np.unique(slot).size != slot.size or np.unique(slot[~wall]).size != n - 1:
+        return None
+    kind = np.full(n, -1, dtype=np.int64)
+    arr = {k: np.zeros(n) for k in ("A", "d0", "F0", "k2", "k3", "k4")}
+    nl = is_nl
+    kind[slot] = np.where(nl, _k.NL_HERTZ if sys_.model == "nonlinear" else _k.NL_FPU, _k.NL_FPU)
+    if nl.any():
+        A, F0 = ca.hertz_A[nl], ca.load[nl]
+        k2, k3, k4 = (np.asarray(x, dtype=float) for x in hm.hertz_expansion(F0, A))
+        s = slot[nl]
+        arr["A"][s], arr["F0"][s], arr["d0"][s] = A, F0, (F0 / A) ** (2 / 3)
+        arr["k2"][s], arr["k3"][s], arr["k4"][s] = k2, k3, k4
+    arr["k2"][slot[~nl]] = ca.k_n[~nl]
+    # linear part of the generic assembly rebuilt from the chain arrays
+    klin = np.zeros(n)
+    klin[slot[~nl]] = ca.k_n[~nl]
+    kb = klin[:-1]  # bead-bead linear springs (slot s joins s, s + 1)
+    diag = np.concatenate([kb, [0.0]]) + np.concatenate([[0.0], kb])
+    diag[-1] += klin[-1]
+    k_left = float(sys_.K[0, 0] - diag[0])
+    diag[0] += k_left
+    Kc = sp.diags([diag, -kb, -kb], [0, 1, -1], shape=(n, n), format="csr")
+    diff = sys_.K - Kc
     if diff.nnz and abs(diff).max() > 1e-9 * abs(sys_.K).max():
         return None
     if np.any(sys_.b[1:] != 0):
@@ -488,27 +555,44 @@ def _chain_form(sys_: System, net: Network, contacts, is_nl, driver) -> dict | N
 # ---------------------------------------------------------------------------------------------
 # stability
 # ---------------------------------------------------------------------------------------------
+LANCZOS_MAX_DOFS = 200_000
+
+
+def _gershgorin(S) -> float:
+    """Gershgorin upper bound of the largest eigenvalue of a symmetric matrix."""
+    return float(np.max(np.asarray(abs(S).sum(axis=1)).reshape(-1)))
+
+
 def omega_max(system: System, xi_max: float = 0.0) -> float:
     """Highest angular frequency (rad/s) of the undamped tangent system, nonlinear contacts
     linearised at compressions 0 and +-``xi_max`` (m); the largest is returned.
 
-    Lanczos (``eigsh``) on M^-1/2 K M^-1/2, dense for small systems; Gershgorin's bound (an
-    upper bound, hence a safe step) if Lanczos fails.
+    Lanczos (``eigsh``) on M^-1/2 K M^-1/2, dense for small systems; beyond
+    ``LANCZOS_MAX_DOFS`` (or if Lanczos fails) Gershgorin's bound, an upper bound on omega^2
+    and hence a safe (slightly conservative, ~1-3 % in dt for chains) step limit.
     """
     s = np.sqrt(system.minv)
     best = 0.0
-    for xi in {0.0, float(xi_max), -float(xi_max)}:
+    if system.G.shape[0] == 0:
+        xis = [0.0]
+    elif np.all(system.nl_kind == _k.NL_HERTZ):
+        xis = [float(xi_max)]  # the Hertz tangent 3/2 A sqrt(delta) grows with compression
+    else:
+        xis = sorted({0.0, float(xi_max), -float(xi_max)})
+    for xi in xis:
         Kt = system.tangent_stiffness(xi)
         S = sp.diags(s) @ Kt @ sp.diags(s)
         if system.n <= 600:
             lam = float(np.linalg.eigvalsh(S.toarray())[-1])
-        else:
+        elif system.n <= LANCZOS_MAX_DOFS:
             try:
                 from scipy.sparse.linalg import eigsh
                 lam = float(eigsh(S.tocsc(), k=1, which="LA", tol=1e-6, return_eigenvectors=False, maxiter=5000)[0])
                 lam *= 1.0 + 1e-5  # Lanczos converges from below
             except Exception:  # noqa: BLE001 - any failure falls back to a rigorous bound
-                lam = float(np.max(np.asarray(abs(S).sum(axis=1)).reshape(-1)))
+                lam = _gershgorin(S)
+        else:
+            lam = _gershgorin(S)
         best = max(best, lam)
     return math.sqrt(max(best, 0.0))
 

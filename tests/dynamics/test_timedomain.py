@@ -305,3 +305,28 @@ def test_bad_input_is_rejected_with_named_parameter(chain38):
     lonely = st.straight_chain(3, R, m, I, [1e7, 0.0], [1e7, 0.0], [1e-2, 0.0])
     with pytest.raises(ValueError, match="no contact"):
         td.simulate(lonely, drive, duration=1e-4)
+
+
+def test_subset_assembly_equals_lattice_stiffness_matrix():
+    """The chunked, subset-restricted assembly equals the lead's lattice.stiffness_matrix of the
+    same network plus the actuator contact (K_g, K'_g at the driver), restricted to the kept DOFs
+    (chunk size 3 forces several chunks); the actuator force vector b equals K_act d."""
+    from dynamics.lattice import SUBSTRATE, Contact, Network, stiffness_matrix
+
+    net = st.hertz_chain(7, R, E, NU, RHO, np.linspace(1.0, 2.0, 6), F=4.0)
+    drv = td.Driver()
+    for direction, model in (("x", "linear"), ("y", "nonlinear")):
+        sys_ = td.build_system(net, model=model, drive_direction=direction, driver=drv)
+        act = Contact(0, SUBSTRATE, np.array([-1.0, 0, 0]), drv.K_g, drv.K_g_shear, 0.0)
+        parts = ("normal", "shear", "torsion") if model == "linear" else ("shear", "torsion")
+        K_ref = (stiffness_matrix(net, parts) + stiffness_matrix(Network(net.beads, (act,)))).toarray()
+        idx = sys_.full_index
+        np.testing.assert_allclose(sys_.K.toarray(), K_ref[np.ix_(idx, idx)], rtol=1e-12, atol=1e-9)
+        K_act = stiffness_matrix(Network(net.beads, (act,))).toarray()
+        d = td.direction_vector(direction)
+        np.testing.assert_allclose(sys_.b, (K_act[:, :3] @ d)[idx], rtol=1e-12)
+        ca = td.contact_arrays(net)
+        K2, off, _ = td._assemble_subset(ca, np.ones(ca.i.size), sys_.dofs.components, net.n_beads, chunk=3)
+        K3 = stiffness_matrix(net).toarray()[np.ix_(idx, idx)]
+        np.testing.assert_allclose(K2.toarray(), K3, rtol=1e-12, atol=1e-9)
+        assert off == 0.0
