@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 
-from dynamics.dispersion import band_edges_versus_load, chain_dispersion
-from dynamics.structures import ChainStiffness
+from dynamics.dispersion import band_edges_versus_load, chain_dispersion, complex_band_structure
+from dynamics.structures import ChainStiffness, periodic_chain_cell
 
 from ..materials import get_material
 from ..plots import plot_dispersion, plot_tuning
@@ -87,6 +87,22 @@ def run(args) -> int:
     out.update({"bead": {"diameter": args.diameter, "material": bead.name, "E": bead.E, "nu": bead.nu, "rho": bead.rho},
                 "substrate_material": sub.name if st.coupled else None, "torsion_law": args.torsion,
                 "n_k": args.nk})
+    # evanescent waves: the least-attenuated complex k at the centre of every finite complete gap
+    cell = periodic_chain_cell(R, disp.mass, disp.inertia, st)
+    a = 2 * R
+    for name, pd in disp.planes.items():
+        ev = []
+        for lo, hi in pd.gaps_hz:
+            if hi <= lo:
+                continue
+            fm = 0.5 * (lo + hi) if lo > 0 else 0.5 * hi
+            kk = complex_band_structure(cell, [fm], name)[0]
+            kk = kk[np.isfinite(kk)]
+            if kk.size:
+                k0 = kk[np.argmin(kk.imag)]
+                ev.append({"f_hz": fm, "k_real": float(k0.real * a / np.pi), "k_imag_per_site": float(k0.imag * a),
+                           "decay_length_beads": float(1.0 / (k0.imag * a)) if k0.imag > 0 else None})
+        out["planes"][name]["evanescent"] = ev
     if args.plot:
         plot_dispersion(disp, args.plot)
         out["plot"] = args.plot
@@ -117,6 +133,9 @@ def run(args) -> int:
         print(f"  complete gaps (Hz): {gaps}")
         for z in pl["zgv"]:
             print(f"  ZGV: k = {z['k']:.3f} pi/a, f = {z['f_hz']:.1f} Hz (branch {z['branch']})")
+        for e in pl["evanescent"]:
+            print(f"  mid-gap {e['f_hz']:.1f} Hz: evanescent, Im(k) a = {e['k_imag_per_site']:.3g} "
+                  f"(amplitude falls by e over {e['decay_length_beads']:.3g} beads), Re(k) = {e['k_real']:.3f} pi/a")
     if args.plot:
         print(f"plot written to {args.plot}")
     return 0

@@ -31,6 +31,8 @@ def test_done_when_command(capsys):
     assert sag["bands"][0]["f_min_hz"] == pytest.approx(1870, rel=0.02)
     assert sag["gaps_hz"][0][0] == 0.0 and sag["gaps_hz"][0][1] == pytest.approx(1870, rel=0.02)
     assert any(abs(z["f_hz"] - 4500) < 0.025 * 4500 and abs(z["k"] - 0.4) < 0.05 for z in sag["zgv"])
+    # every finite gap reports an evanescent wave with Im k > 0 at its centre
+    assert len(sag["evanescent"]) == len(sag["gaps_hz"]) and all(e["k_imag_per_site"] > 0 for e in sag["evanescent"])
 
 
 def test_free_chain_and_plot(tmp_path, capsys):
