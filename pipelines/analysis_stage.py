@@ -219,8 +219,8 @@ def parse_analysis_section(section: Mapping[str, Any]) -> dict:
     """Validate ``[analysis]`` and convert quantities to SI. Returns a plain dict of options."""
     check_keys(section, ANALYSIS_KEYS, "analysis")
     out: dict[str, Any] = {}
-    v = section.get("variable", "displacement")
-    if v not in ("displacement", "velocity"):
+    v = section.get("variable")  # None: displacement if present, else the data's only (time, bead) variable
+    if v is not None and v not in ("displacement", "velocity"):
         raise ValueError(f"analysis.variable = {v!r} is not allowed; choose displacement or velocity")
     out["variable"] = v
     out["dof"] = section.get("dof")
@@ -579,12 +579,15 @@ def _run_analysis_one(data, section: Mapping[str, Any], out_dir, *, context: Ana
                 raise ValueError("analysis.group_velocity.carriers is required (the run has no drive frequency)")
             res = {}
             gfld = fld.select_sites(g["beads"]) if g["beads"] else fld
+            # continuous (ramped / swept) drives have no packet maximum: follow the front instead
+            gv_method = "front" if drive.get("kind") in ("ramped-sine", "sweep") else "peak"
             for fc in carriers:
                 bw = g["bandwidth"][1] * fc if g["bandwidth"][0] == "relative" else g["bandwidth"][1]
-                r = wa.group_velocity_time_of_flight(gfld, carrier_hz=fc, bandwidth_hz=bw)
+                r = wa.group_velocity_time_of_flight(gfld, carrier_hz=fc, bandwidth_hz=bw, method=gv_method,
+                                                     whiten=gv_method == "peak")
                 res[fc] = r
             summary["group_velocity_m_s"] = {f"{fc:g}": r.velocity_m_s for fc, r in res.items()}
-            entry = {"carriers_hz": list(res), "measured_m_s": [r.velocity_m_s for r in res.values()],
+            entry = {"carriers_hz": list(res), "method": gv_method, "measured_m_s": [r.velocity_m_s for r in res.values()],
                      "stderr_m_s": [r.stderr_m_s for r in res.values()]}
             if vg_fn is not None:
                 entry["analytic_m_s"] = [vg_fn(fc) for fc in res]

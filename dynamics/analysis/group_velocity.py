@@ -44,6 +44,8 @@ def narrowband(fld: SpaceTimeField, carrier_hz: float, bandwidth_hz: float, *, w
     if whiten:
         ref = np.abs(spec[:, 0])
         band = gauss > 1e-3
+        # gain capped at 1000: where the source has no energy at all whitening would only lift noise.
+        # Meant for broadband packets; a line spectrum (continuous drive) should not be whitened.
         floor = 1e-3 * ref[band].max() if np.any(ref[band] > 0) else 1.0
         gauss = gauss / np.maximum(ref, floor) * np.maximum(ref[band].max(), floor)
     spec *= gauss[:, None]
@@ -76,6 +78,23 @@ class GroupVelocityResult:
     carrier_hz: float | None = None
 
 
+def _front_times(env: np.ndarray, t: np.ndarray, rel_level: float) -> np.ndarray:
+    """First time each column's envelope crosses rel_level * its maximum (linear interpolation)."""
+    n_t, n_x = env.shape
+    out = np.full(n_x, np.nan)
+    for j in range(n_x):
+        e = env[:, j]
+        lev = rel_level * e.max()
+        if lev <= 0:
+            continue
+        i = int(np.argmax(e >= lev))
+        if i == 0:
+            out[j] = t[0]
+            continue
+        out[j] = t[i - 1] + (lev - e[i - 1]) / (e[i] - e[i - 1]) * (t[i] - t[i - 1])
+    return out
+
+
 def _first_peak_times(env: np.ndarray, t: np.ndarray, rel_level: float) -> np.ndarray:
     """Time of the first local maximum of each column above rel_level * column max (parabolic refine)."""
     n_t, n_x = env.shape
@@ -102,7 +121,7 @@ def _first_peak_times(env: np.ndarray, t: np.ndarray, rel_level: float) -> np.nd
 
 def group_velocity_time_of_flight(data, *, carrier_hz: float | None = None, bandwidth_hz: float | None = None,
                                   sites=None, rel_level: float = 0.5, min_sites: int = 3, whiten: bool = True,
-                                  **field_kwargs) -> GroupVelocityResult:
+                                  method: str = "peak", **field_kwargs) -> GroupVelocityResult:
     """Envelope speed of a wave packet travelling along the chain.
 
     Parameters
@@ -118,6 +137,11 @@ def group_velocity_time_of_flight(data, *, carrier_hz: float | None = None, band
         maximum is taken as the incident packet's arrival.
     min_sites : int
         Fewest beads accepted for the fit.
+    method : {"peak", "front"}
+        ``"peak"``: arrival of the envelope maximum of a packet (thesis §3.2). ``"front"``: time
+        the envelope first reaches ``rel_level`` of its maximum -- for continuous (ramped) drives,
+        whose envelope has no maximum inside the record; the front of a narrow-band signal
+        travels at the group velocity of its carrier.
 
     Returns
     -------
@@ -138,8 +162,15 @@ def group_velocity_time_of_flight(data, *, carrier_hz: float | None = None, band
     if carrier_hz is not None:
         fld = narrowband(fld, carrier_hz, bandwidth_hz if bandwidth_hz is not None else 0.1 * carrier_hz,
                          whiten=whiten)
+    if method not in ("peak", "front"):
+        raise ValueError(f"method = {method!r}; choose 'peak' (packets) or 'front' (continuous drives)")
     env = envelope(fld.values - fld.values.mean(axis=0, keepdims=True), axis=0)
-    t_arr = _first_peak_times(env, fld.time_s, rel_level)
+    t_arr = (_first_peak_times if method == "peak" else _front_times)(env, fld.time_s, rel_level)
+    if method == "peak":
+        late = t_arr >= fld.time_s[-1] - 0.02 * fld.duration_s
+        if np.sum(late) > 0.5 * late.size:
+            raise ArithmeticError("the envelope keeps growing to the end of the record at most beads: no packet "
+                                  "maximum to follow (continuous drive?); use method='front'")
     ok = np.isfinite(t_arr)
     if ok.sum() < min_sites:
         raise ArithmeticError(f"only {ok.sum()} bead(s) carry a packet; cannot fit a group velocity")
@@ -161,15 +192,24 @@ def group_velocity_time_of_flight(data, *, carrier_hz: float | None = None, band
     else:
         stderr = np.nan
     v = 1.0 / slowness
+    spread = np.sum((ta - ta.mean()) ** 2)
+    if spread > 0 and n > 2 and resid @ resid > 0.5 * spread:
+        raise ArithmeticError(f"arrival times do not follow one speed (R^2 = {1 - resid @ resid / spread:.2f}): "
+                              "no single packet travels along these beads (echoes, continuous drive with "
+                              "method='peak', or no energy at the carrier)")
+    if spread > 0 and n > 2 and resid @ resid > 0.1 * spread:
+        warnings.warn(f"arrival times fit a constant speed poorly (R^2 = {1 - resid @ resid / spread:.2f}): "
+                      "overlapping echoes or several packets; restrict the beads", AnalysisWarning, stacklevel=2)
     if v < 0:
         warnings.warn("the packet travels towards decreasing bead index (backward); returning |v_g|",
                       AnalysisWarning, stacklevel=2)
     return GroupVelocityResult(abs(float(v)), float(abs(stderr)), fld.sites[ok], ta, carrier_hz)
 
 
-def group_velocities(data, carriers_hz, *, bandwidth_hz: float | None = None, sites=None,
+def group_velocities(data, carriers_hz, *, bandwidth_hz: float | None = None, sites=None, method: str = "peak",
                      **field_kwargs) -> dict[float, GroupVelocityResult]:
     """:func:`group_velocity_time_of_flight` for several carrier frequencies (Hz) of one record."""
     fld = as_space_time(data, **field_kwargs)
-    return {float(fc): group_velocity_time_of_flight(fld, carrier_hz=fc, bandwidth_hz=bandwidth_hz, sites=sites)
+    return {float(fc): group_velocity_time_of_flight(fld, carrier_hz=fc, bandwidth_hz=bandwidth_hz, sites=sites,
+                                                     method=method)
             for fc in carriers_hz}

@@ -1,0 +1,132 @@
+"""magran analyze (CSV / NetCDF) and the [analysis] section of magran simulate, end to end."""
+import json
+
+import numpy as np
+import pytest
+
+from pipelines.cli import main
+
+A = 15.875e-3
+
+
+def write_csv(path, u, fs, names=None):
+    t = np.arange(u.shape[0]) / fs
+    names = names or [f"bead_{i}" for i in range(u.shape[1])]
+    with open(path, "w") as fh:
+        fh.write(",".join(["time"] + names) + "\n")
+        np.savetxt(fh, np.column_stack([t, u]), delimiter=",")
+
+
+def test_analyze_csv_dispersion_map_and_spectrum(tmp_path, capsys):
+    """A measured-style CSV (time + one column per bead) of a forward plane wave: the ridge CSV puts
+    the wave at its k within a quarter bin, the spectrum peaks at its frequency."""
+    fs, f0, k0 = 50e3, 2500.0, 0.4 * np.pi / A
+    t = np.arange(4000)[:, None] / fs
+    n = np.arange(30)[None, :]
+    u = np.cos(2 * np.pi * f0 * t - k0 * n * A)
+    write_csv(tmp_path / "m.csv", u, fs)
+    rc = main(["analyze", str(tmp_path / "m.csv"), "--out", str(tmp_path / "o"), "--spacing", "15.875 mm",
+               "--dispersion-map", "--spectrum", "29"])
+    assert rc == 0
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    dm = s["analysis"]["dispersion_map"]
+    assert abs(dm["peak_hz"] - f0) < 2 * dm["frequency_resolution_hz"]
+    ridge = np.loadtxt(tmp_path / "o" / "dispersion_ridge.csv", delimiter=",", skiprows=1)
+    j = np.argmax(ridge[:, 2])
+    assert abs(ridge[j, 1] - k0) < 0.25 * dm["wavenumber_resolution_rad_m"]
+    assert abs(s["analysis"]["spectrum"]["29"]["peak_hz"] - f0) < 15
+    for name in ("dispersion_map.png", "spectrum_bead29.png", "space_time.png"):
+        assert (tmp_path / "o" / name).stat().st_size > 1000
+
+
+def test_analyze_bad_inputs_are_one_line_errors(tmp_path, capsys):
+    p = tmp_path / "bad.csv"
+    p.write_text("x,b0,b1\n0,1,2\n1,2,3\n")
+    assert main(["analyze", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "first column must be 'time'" in err and err.count("\n") == 1
+    write_csv(tmp_path / "ok.csv", np.zeros((100, 3)), 1e4)
+    assert main(["analyze", str(tmp_path / "ok.csv"), "--out", str(tmp_path / "o")]) == 2
+    assert "spacing" in capsys.readouterr().err
+    assert main(["analyze", str(tmp_path / "missing.nc"), "--out", str(tmp_path / "o")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    scene = tmp_path / "a.toml"
+    scene.write_text("[analysis]\nharmonix = true\n")
+    assert main(["analyze", str(tmp_path / "ok.csv"), "--out", str(tmp_path / "o"), "--scene", str(scene),
+                 "--spacing", "15.875 mm"]) == 2
+    assert "unknown key analysis.harmonix" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
+SCENE = """
+[layout]
+kind = "chain"
+count = {count}
+diameter = "15.875 mm"
+material = "440C"
+[loads]
+F0 = "1.7 N"
+[drive]
+kind = "ramped-sine"
+frequency = "3 kHz"
+ramp = "1 ms"
+amplitude_ratio = 0.19
+direction = "x"
+[simulate]
+model = "nonlinear"
+duration = "{duration}"
+record_every = 4
+[analysis]
+dof = "ux"
+beads = [0, 75]
+[analysis.harmonics]
+n_harmonics = {nh}
+[analysis.group_velocity]
+carriers = ["3 kHz"]
+bandwidth = "10 %"
+"""
+
+
+def test_simulate_with_analysis_section_reports_h2_nodes(tmp_path, capsys):
+    """Real engine run (200-bead Hertz chain, F0 = 1.7 N, 3 kHz, delta/delta0 = 0.19): summary.json
+    holds the measured nodes (ints) and the predicted 2 l pi / Delta_k (SPEC §6) within 4 % + 1 site
+    (amplitude-dependent softening, see test_analysis_harmonics), and the front's group velocity;
+    then magran analyze on the written timeseries.nc gives the same nodes."""
+    scene = tmp_path / "h2.toml"
+    scene.write_text(SCENE.format(count=200, duration="9.5 ms", nh=3))
+    out = tmp_path / "run"
+    assert main(["simulate", str(scene), "--out", str(out), "--no-plot"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    sites, pred = s["h2_minima_sites"], s["h2_minima_predicted"]
+    assert all(isinstance(x, int) for x in sites)
+    assert len(sites) == len(pred) == 3
+    assert np.all(np.abs(np.array(sites) - pred) <= 0.04 * np.array(pred) + 1)
+    assert 250 < s["group_velocity_m_s"]["3000"] < 360
+    rc = main(["analyze", str(out / "timeseries.nc"), "--out", str(tmp_path / "re"), "--scene", str(scene),
+               "--no-plots"])
+    assert rc == 0
+    s2 = json.loads((tmp_path / "re" / "summary.json").read_text())
+    assert s2["h2_minima_sites"] == sites
+
+
+def test_simulate_rejects_bad_analysis_before_running(tmp_path, capsys):
+    scene = tmp_path / "bad.toml"
+    scene.write_text(SCENE.format(count=20, duration="1 ms", nh=0))
+    assert main(["simulate", str(scene), "--out", str(tmp_path / "x")]) == 2
+    assert "n_harmonics" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_harmonics_above_nyquist_warn_on_stderr(tmp_path, capsys):
+    """A 3 kHz drive sampled at 20 kHz: harmonic 4 (12 kHz) is above Nyquist -> warning, NaN amplitudes."""
+    fs = 20e3
+    t = np.arange(2000)[:, None] / fs
+    n = np.arange(10)[None, :]
+    u = np.cos(2 * np.pi * 3000 * t - 0.5 * n) * (t > n * A / 300.0)
+    write_csv(tmp_path / "h.csv", u, fs)
+    scene = tmp_path / "a.toml"
+    scene.write_text('[analysis]\nspacing = "15.875 mm"\n[analysis.harmonics]\nfrequency = "3 kHz"\n'
+                     'n_harmonics = 4\ncutoff = "7 kHz"\nonset = 0.0\nn_periods = 1\n')
+    assert main(["analyze", str(tmp_path / "h.csv"), "--out", str(tmp_path / "o"), "--scene", str(scene),
+                 "--no-plots"]) == 0
+    assert "exceed the Nyquist limit" in capsys.readouterr().err
