@@ -93,7 +93,8 @@ def plot_field_png(sol, path, *, n: int = 160, margin: float = 1.0) -> Path:
     X, Y = np.meshgrid(xs, ys)
     P = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, zc)])
     Pm = sol.scene.to_model_coordinates(P)
-    inside = np.linalg.norm(Pm - cm[:, None], axis=0) < 0.999 * R
+    # the meshed ball is faceted: stay clear of its boundary so every sample lies inside an element
+    inside = np.linalg.norm(Pm - cm[:, None], axis=0) < 0.95 * R
     Bv = np.full((X.size, 3), np.nan)
     Bv[inside] = sol.B(P[inside])
     Bx, By = Bv[:, 0].reshape(X.shape), Bv[:, 1].reshape(X.shape)
