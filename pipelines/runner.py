@@ -137,9 +137,17 @@ def validate_scene(scene: Mapping[str, Any], *, base_dir: str | Path = ".") -> d
     if "drive" in scene or "simulate" in scene:
         if "drive" not in scene or "simulate" not in scene:
             raise ValueError("give both [drive] and [simulate] for a time-domain run (one of them is missing)")
-        from .simulate_scene import DRIVE_KEYS, SIMULATE_KEYS, simulation_options
+        from .simulate_scene import DRIVE_KEYS, simulation_options
         check_keys(scene["drive"], DRIVE_KEYS, "drive")
-        simulation_options(scene["simulate"])
+        sim = dict(scene["simulate"])
+        count = sim.pop("count", None)
+        if count is not None:
+            if isinstance(count, bool) or not isinstance(count, int) or count < 2:
+                raise ValueError(f"simulate.count = {count!r} is not allowed; an integer >= 2 (beads of the simulated chain)")
+            if (scene.get("layout") or {}).get("kind", "chain") != "chain":
+                raise ValueError("simulate.count is only allowed for layout.kind = 'chain'")
+            info["n_beads"] = count
+        simulation_options(sim)
         drv = scene["drive"]
         n = info.get("n_beads")
         bead = drv.get("bead")
@@ -198,6 +206,9 @@ def loads_stage(scene, forces, support) -> dict:
             out["source"]["F"] = "scene"
         else:
             out["source"]["F"] = "fem"
+    if not out.get("F0_per_contact") and "F0_given" not in out:
+        raise ValueError("no bead-bead contact to take F0 from: give [layout] with count >= 2 (touching beads) "
+                         "or loads.F0")
     # representative values for the infinite chain
     if "F0_given" in out and not isinstance(out["F0_given"], list):
         F0 = out["F0_given"]
@@ -240,20 +251,49 @@ def dispersion_stage(scene, loads, support):
     return chain_dispersion(st, R, mat.rho, n_k=1001)
 
 
+def extend_profile(values, n: int) -> list:
+    """Stretch a load profile computed on a short chain to ``n`` entries.
+
+    The first and last halves of ``values`` (the end effects seen by the field stage) are kept at
+    the ends; the middle value (the interior of the chain) fills the rest. ``n`` smaller than
+    ``len(values)`` is an error.
+    """
+    v = list(values)
+    if n < len(v):
+        raise ValueError(f"cannot shorten a load profile of {len(v)} values to {n}")
+    if n == len(v):
+        return v
+    h = len(v) // 2
+    mid = v[h] if len(v) % 2 else 0.5 * (v[h - 1] + v[h])
+    return v[:h] + [mid] * (n - 2 * h) + v[len(v) - h:]
+
+
 def _simulation_scene(scene, loads, support):
-    """The scene handed to the time-domain stage: [loads] filled with the per-contact values."""
+    """The scene handed to the time-domain stage: [loads] filled with the per-contact values.
+
+    ``simulate.count`` (optional) simulates a longer chain than the one whose field was solved:
+    the load profile is extended by :func:`extend_profile` (end effects kept at both ends).
+    """
     sim = copy.deepcopy(dict(scene))
+    sim_sec = dict(sim["simulate"])
+    count = sim_sec.pop("count", None)
+    sim["simulate"] = sim_sec
+    lay = dict(sim.get("layout") or {})
+    n = int(count or lay.get("count", 0))
+    if count is not None:
+        lay["count"] = n
+    sim["layout"] = lay
     given = dict(scene.get("loads") or {})
     given.pop("F", None)
-    given["F0"] = loads["F0_per_contact"] if loads.get("F0_per_contact") else loads["F0"]
+    F0 = loads["F0_per_contact"] if loads.get("F0_per_contact") else loads["F0"]
+    given["F0"] = extend_profile(F0, n - 1) if isinstance(F0, list) and count else F0
     if support["kind"] == "magnets":
-        given["F"] = loads["F_per_bead"] if loads.get("F_per_bead") else loads["F"]
+        F = loads["F_per_bead"] if loads.get("F_per_bead") else loads["F"]
+        given["F"] = extend_profile(F, n) if isinstance(F, list) and count else F
         given.setdefault("substrate_material", support["substrate_material"])
         if support["roughness"] is not None:
             given["roughness"] = support["roughness"]
     sim["loads"] = given
-    lay = dict(sim.get("layout") or {})
-    sim["layout"] = lay
     return sim
 
 
