@@ -130,3 +130,56 @@ def test_harmonics_above_nyquist_warn_on_stderr(tmp_path, capsys):
     assert main(["analyze", str(tmp_path / "h.csv"), "--out", str(tmp_path / "o"), "--scene", str(scene),
                  "--no-plots"]) == 0
     assert "exceed the Nyquist limit" in capsys.readouterr().err
+
+
+ENSEMBLE = """
+[layout]
+kind = "chain"
+count = 20
+diameter = "15.875 mm"
+material = "440C"
+[loads]
+F0 = "1 N"
+[drive]
+kind = "haversine"
+frequency = "20 kHz"
+amplitude = "1 nm"
+direction = "x"
+[simulate]
+model = "linear"
+duration = "4 ms"
+record_every = 8
+[analysis]
+variable = "velocity"
+dof = "ux"
+[analysis.dispersion_map]
+f_max = "8 kHz"
+[ensemble]
+runs = 4
+spread = "{spread}"
+seed = 5
+workers = {workers}
+"""
+
+
+def test_ensemble_is_reproducible_and_zero_spread_equals_one_run(tmp_path):
+    """Same seed -> same loads and the same averaged map (serial vs 2 workers); with zero spread the
+    ensemble average equals the single run's map (to float32 transport precision)."""
+    from dynamics.analysis import dispersion_map
+    from pipelines.ensemble import run_ensemble
+    from pipelines.scene_io import load_toml
+    from pipelines.simulate_scene import run_simulation
+
+    p = tmp_path / "e.toml"
+    p.write_text(ENSEMBLE.format(spread="0.15 N", workers=1))
+    s1 = run_ensemble(load_toml(p), tmp_path / "a", plots=False)
+    p.write_text(ENSEMBLE.format(spread="0.15 N", workers=2))
+    s2 = run_ensemble(load_toml(p), tmp_path / "b", plots=True)
+    assert s1["loads_checksum"] == s2["loads_checksum"] and s1["peak_k_rad_m"] == s2["peak_k_rad_m"]
+    assert (tmp_path / "b" / "ensemble_map.png").stat().st_size > 1000
+    p.write_text(ENSEMBLE.format(spread="0 N", workers=1))
+    s0 = run_ensemble(load_toml(p), tmp_path / "c", plots=False)
+    ds, _ = run_simulation(load_toml(p))
+    dm = dispersion_map(ds, variable="velocity", dof="ux", f_max_hz=8e3, time_padding=2.0)
+    fp, kp = dm.peak()
+    assert s0["peak_hz"] == pytest.approx(fp) and s0["peak_k_rad_m"] == pytest.approx(kp)
