@@ -92,7 +92,10 @@ def drive_value(code, p, table_t, table_u, t):
         x = s - hw
         if x < -hw or x > hw:
             return 0.0
-        return A * math.exp(-0.5 * (x / sig) ** 2) * math.sin(2.0 * math.pi * f * x)
+        # envelope shifted and rescaled to vanish exactly at the cut |x| = hw (continuous start)
+        cut = math.exp(-0.5 * (hw / sig) ** 2)
+        env = (math.exp(-0.5 * (x / sig) ** 2) - cut) / (1.0 - cut)
+        return A * env * math.sin(2.0 * math.pi * f * x)
     if code == DRIVE_RAMPED_SINE:
         f, ramp, stop = p[2], p[3], p[4]
         if s > stop:
@@ -490,4 +493,74 @@ def propagate_linear(z, Phi, P, u_nodes, rec_every, nsteps, rec_idx_z, z_rec):
                 z_rec[row, k] = z[rec_idx_z[k]]
         if not math.isfinite(z[0]):
             return NOT_FINITE, step + 1
+    return OK, nsteps
+
+
+@njit(cache=True)
+def _chain_stage(q, v, t, dq, dv, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val,
+                 dcode, dpar, dtt, dtu):
+    u = drive_value(dcode, dpar, dtt, dtu, t)
+    _chain_forces(q, v, u, dv, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, 0.0, False)
+    pd = 0.0
+    for r in range(q.shape[0]):
+        dv[r] -= gamma[r] * v[r]
+        dq[r] = v[r]
+        pd += gamma[r] * v[r] * v[r] / minv[r]
+    return u * b_val * v[0], pd
+
+
+@njit(cache=True)
+def chain_rk4(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_rec, e_rec,
+              minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val,
+              dcode, dpar, dtt, dtu, energy_scale, energy_tol):
+    """Classic RK4 specialised to the chain of :func:`chain_verlet` (same method as :func:`rk4`)."""
+    n = q.shape[0]
+    k1q, k1v = np.empty(n), np.empty(n)
+    k2q, k2v = np.empty(n), np.empty(n)
+    k3q, k3v = np.empty(n), np.empty(n)
+    k4q, k4v = np.empty(n), np.empty(n)
+    qt, vt = np.empty(n), np.empty(n)
+    u = drive_value(dcode, dpar, dtt, dtu, t0)
+    e0 = _chain_energy(q, v, minv, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left)
+    for k in range(rec_idx.shape[0]):
+        q_rec[0, k] = q[rec_idx[k]]
+        v_rec[0, k] = v[rec_idx[k]]
+    e_rec[0, 0], e_rec[0, 1], e_rec[0, 2], e_rec[0, 3] = e0, 0.0, 0.0, u
+    scale = max(energy_scale, abs(e0))
+    W = 0.0
+    D = 0.0
+    h = dt
+    for step in range(1, nsteps + 1):
+        t = t0 + (step - 1) * dt
+        p1, d1 = _chain_stage(q, v, t, k1q, k1v, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, dcode, dpar, dtt, dtu)
+        for r in range(n):
+            qt[r] = q[r] + 0.5 * h * k1q[r]
+            vt[r] = v[r] + 0.5 * h * k1v[r]
+        p2, d2 = _chain_stage(qt, vt, t + 0.5 * h, k2q, k2v, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, dcode, dpar, dtt, dtu)
+        for r in range(n):
+            qt[r] = q[r] + 0.5 * h * k2q[r]
+            vt[r] = v[r] + 0.5 * h * k2v[r]
+        p3, d3 = _chain_stage(qt, vt, t + 0.5 * h, k3q, k3v, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, dcode, dpar, dtt, dtu)
+        for r in range(n):
+            qt[r] = q[r] + h * k3q[r]
+            vt[r] = v[r] + h * k3v[r]
+        p4, d4 = _chain_stage(qt, vt, t + h, k4q, k4v, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, dcode, dpar, dtt, dtu)
+        for r in range(n):
+            q[r] += h / 6.0 * (k1q[r] + 2.0 * k2q[r] + 2.0 * k3q[r] + k4q[r])
+            v[r] += h / 6.0 * (k1v[r] + 2.0 * k2v[r] + 2.0 * k3v[r] + k4v[r])
+        W += h / 6.0 * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
+        D += h / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+        rec = step % rec_every == 0
+        if rec or step % check_every == 0 or step == nsteps:
+            e = _chain_energy(q, v, minv, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left)
+            status = _check(e, W, D, e0, scale, energy_tol)
+            if rec:
+                row = step // rec_every
+                for k in range(rec_idx.shape[0]):
+                    q_rec[row, k] = q[rec_idx[k]]
+                    v_rec[row, k] = v[rec_idx[k]]
+                e_rec[row, 0], e_rec[row, 1], e_rec[row, 2] = e, W, D
+                e_rec[row, 3] = drive_value(dcode, dpar, dtt, dtu, t + h)
+            if status != OK:
+                return status, step
     return OK, nsteps

@@ -9,9 +9,10 @@ Drives (SPEC §6; thesis §2.4, §3.2-§3.4):
 
 * :class:`Haversine` — one period of sin^2: u = A sin^2(pi f (t - t0)) on [t0, t0 + 1/f]
   (thesis Fig. 2.21: "one period of sin^2(theta/2)", f = 20 kHz).
-* :class:`GaussianBurst` — u = A exp(-x^2 / (2 sigma^2)) sin(2 pi f x), x = t - t0 - 5 sigma,
-  with sigma = cycles / (6 f): ``cycles`` carrier periods fit in the envelope's +-3 sigma. The
-  signal is cut at |x| = 5 sigma (relative jump exp(-12.5) = 4e-6), so it starts from rest.
+* :class:`GaussianBurst` — u = A g(x) sin(2 pi f x), x = t - t0 - 5 sigma, with the Gaussian
+  envelope g = (exp(-x^2 / (2 sigma^2)) - c) / (1 - c), c = exp(-12.5), cut at |x| = 5 sigma
+  (so the actuator starts and ends exactly at rest; the shift changes g by < 4e-6) and
+  sigma = cycles / (6 f): ``cycles`` carrier periods fit in the envelope's +-3 sigma.
 * :class:`RampedSine` — u = A min((t - t0)/ramp, 1) sin(2 pi f (t - t0)), optionally stopped.
 * :class:`Sweep` — linear or logarithmic (exponential) chirp from f_start to f_stop over
   ``duration``, with raised-cosine end tapers so the actuator starts and stops at rest.

@@ -705,7 +705,8 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
     energy_tolerance : float
         Abort when |E - W + D - E0| exceeds this fraction of the energy scale.
     kernel : {"auto", "generic", "chain"}
-        Compiled Verlet kernel; "auto" uses the fused chain kernel when the system is a chain.
+        Compiled kernel of Verlet/RK4; "auto" uses the fused chain kernels when the system is a
+        longitudinal nearest-neighbour chain driven at bead 0, the generic CSR kernels otherwise.
     dt_safety : float
         Fraction of the stability limit taken by ``dt="auto"``.
     check_every : int
@@ -803,16 +804,16 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
     kern = "none"
     t_start = _time.perf_counter()
     if integrator in ("verlet", "rk4"):
-        use_chain = integrator == "verlet" and system.chain is not None and kernel in ("auto", "chain")
+        use_chain = system.chain is not None and kernel in ("auto", "chain")
         if kernel == "chain" and not use_chain:
-            raise ValueError("kernel = 'chain' needs velocity Verlet on a longitudinal nearest-neighbour chain driven at bead 0")
+            raise ValueError("kernel = 'chain' needs a longitudinal nearest-neighbour chain driven at bead 0")
         b_idx = np.nonzero(system.b)[0].astype(np.int64)
         b_val = system.b[b_idx].copy()
         if use_chain:
             c = system.chain
             args = (system.minv, system.gamma, c["kind"], c["A"], c["d0"], c["F0"], c["k2"], c["k3"], c["k4"],
                     c["k_left"], c["b_val"], dcode, dpar, dtt, dtu, e_scale, energy_tolerance)
-            fn, kern = _k.chain_verlet, "chain_verlet"
+            fn, kern = (_k.chain_verlet, "chain_verlet") if integrator == "verlet" else (_k.chain_rk4, "chain_rk4")
         else:
             args = system.kernel_args() + (b_idx, b_val, dcode, dpar, dtt, dtu, e_scale, energy_tolerance)
             fn, kern = (_k.verlet, "verlet") if integrator == "verlet" else (_k.rk4, "rk4")
@@ -959,8 +960,33 @@ def _run_dop853(system: System, q, v, dt, nsteps, record_every, rec_idx, drive, 
         u_of = lambda t: _k.drive_value(code, par, tt, tu, t)  # noqa: E731
         u_of(0.0)
 
-    def rhs(t, z):
-        return np.concatenate([z[n:], system.accelerations(z[:n], z[n:], u_of(t))])
+    c = system.chain
+    if c is not None:
+        # the chain as a user would write it in NumPy: slicing instead of sparse products
+        kind, A, d0, F0 = c["kind"], c["A"], c["d0"], c["F0"]
+        k2, k3, k4, k_left, b_val = c["k2"], c["k3"], c["k4"], c["k_left"], c["b_val"]
+        hz = kind == _k.NL_HERTZ
+        live = kind >= 0
+        minv, gam = system.minv, system.gamma
+        dz = np.empty(2 * n)
+        xi = np.empty(n)
+        Fc = np.zeros(n + 1)
+
+        def rhs(t, z):
+            q, v = z[:n], z[n:]
+            xi[:-1] = q[:-1] - q[1:]
+            xi[-1] = q[-1]
+            d = np.maximum(d0 + xi, 0.0)
+            F = np.where(hz, A * d * np.sqrt(d) - F0, xi * (k2 + xi * (k3 + xi * k4)))
+            Fc[1:] = np.where(live, F, 0.0)
+            a = Fc[:-1] - Fc[1:]
+            a[0] += b_val * u_of(t) - k_left * q[0]
+            dz[:n] = v
+            dz[n:] = minv * a - gam * v
+            return dz.copy()
+    else:
+        def rhs(t, z):
+            return np.concatenate([z[n:], system.accelerations(z[:n], z[n:], u_of(t))])
 
     z0 = np.concatenate([q, v])
     qs = max(amp, float(np.max(np.abs(q))) if q.size else 0.0, 1e-15)

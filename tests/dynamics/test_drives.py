@@ -27,15 +27,15 @@ def test_haversine_closed_form_peak_support_and_area():
 
 def test_gaussian_burst_centre_frequency_and_rest_at_ends():
     """The burst's spectrum peaks at the carrier frequency (within one FFT bin, after zero
-    padding) and its envelope has sigma = cycles/(6 f); it starts from rest (|u| < 1e-5 A at
-    the cut, exp(-12.5) = 3.7e-6)."""
+    padding) and its envelope has sigma = cycles/(6 f), shifted by c = exp(-12.5) so that it
+    vanishes exactly at the cut (the actuator starts from rest)."""
     f, cycles, A = 3000.0, 5, 1e-9
     d = dr.GaussianBurst(f, cycles, A)
     assert d.sigma == pytest.approx(cycles / (6 * f))
     T = d.end_time
     t = np.linspace(0, T, 4001)
     u = d(t)
-    assert abs(u[0]) < 1e-5 * A and abs(u[-1]) < 1e-5 * A
+    assert abs(u[0]) < 1e-14 * A and abs(u[-1]) < 1e-14 * A
     n = 1 << 18
     spec = np.abs(np.fft.rfft(u, n))
     freqs = np.fft.rfftfreq(n, t[1] - t[0])
@@ -44,7 +44,9 @@ def test_gaussian_burst_centre_frequency_and_rest_at_ends():
     assert freqs[np.argmax(spec)] == pytest.approx(f, abs=2 * (freqs[1] - freqs[0]))
     # envelope: |u| at the centre of a carrier crest a quarter period after the centre
     tc = d.centre_time
-    assert d(np.array([tc + 0.25 / f]))[0] == pytest.approx(A * math.exp(-0.5 * (0.25 / f / d.sigma) ** 2), rel=1e-12)
+    c = math.exp(-12.5)
+    g = (math.exp(-0.5 * (0.25 / f / d.sigma) ** 2) - c) / (1 - c)
+    assert d(np.array([tc + 0.25 / f]))[0] == pytest.approx(A * g, rel=1e-12)
     # zero mean (symmetric envelope times an antisymmetric sine): no net actuator displacement
     assert abs(np.trapezoid(u, t)) < 1e-6 * A * T
 

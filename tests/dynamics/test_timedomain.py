@@ -255,18 +255,20 @@ def test_dof_subsets_chosen_and_equal_to_full_model():
 
 
 def test_chain_kernel_equals_generic_kernel():
-    """The fused chain kernel and the generic CSR kernel integrate the same equations:
+    """The fused chain kernels (Verlet, RK4) and the generic CSR kernels integrate the same equations:
     identical to round-off for Hertz with a fixed far end and strong nonlinearity (opening)."""
     net = st.hertz_chain(30, R, E, NU, RHO, 1.0)
     c0 = net.contacts[0]
     d0 = (c0.load / c0.hertz_A) ** (2 / 3)
     drive = dr.Haversine(10e3, 1.0 * d0)
     kw = dict(duration=2e-3, dt=2e-7, record_every=25, far_end="fixed", model="nonlinear", damping_tau=3e-3)
-    a = td.simulate(net, drive, kernel="chain", **kw)
-    b = td.simulate(net, drive, kernel="generic", **kw)
-    assert a.summary["kernel"] == "chain_verlet" and b.summary["kernel"] == "verlet"
-    x, y = _disp(a), _disp(b)
-    assert np.abs(x - y).max() <= 1e-9 * np.abs(y).max()
+    for integ in ("verlet", "rk4"):
+        a = td.simulate(net, drive, kernel="chain", integrator=integ, **kw)
+        b = td.simulate(net, drive, kernel="generic", integrator=integ, **kw)
+        assert a.summary["kernel"] == f"chain_{integ}" and b.summary["kernel"] == integ
+        x, y = _disp(a), _disp(b)
+        assert np.abs(x - y).max() <= 1e-9 * np.abs(y).max()
+        np.testing.assert_allclose(a.dataset.energy.values, b.dataset.energy.values, rtol=1e-9)
     # the strong drive opened contacts somewhere (delta = delta0 + u_i - u_(i+1) < 0)
     u = x[:, :, 0]
     assert (d0 + u[:, :-1] - u[:, 1:]).min() < 0
