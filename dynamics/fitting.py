@@ -502,20 +502,42 @@ def time_of_flight_guess(record: ChainRecord, setup: ChainSetup, *, carrier_hz: 
     vel = rec.velocity().copy()
     nt = max(2, rec.n_time // 10)
     vel[-nt:] *= 0.5 * (1 + np.cos(np.pi * np.arange(1, nt + 1) / nt))[:, None]
-    notes = []
-    if carrier_hz is None:
-        # cross-power of neighbouring beads: the travelling wave adds up coherently over the
-        # pairs, uncorrelated sensor noise does not (a single bead's spectrum is dominated by
-        # differentiated noise at high frequency)
-        w = np.hanning(rec.n_time)[:, None]
-        spec = np.fft.rfft(vel * w, axis=0)
-        f = np.fft.rfftfreq(rec.n_time, 1.0 / fs)
-        cross = np.abs(np.sum(spec[:, :-1] * np.conj(spec[:, 1:]), axis=1))
-        if not np.any(cross[1:] > 0):
-            raise IllPosedFitError("data: the record is constant in time; there is no wave to time")
-        f_peak = f[1 + int(np.argmax(cross[1:]))]
-        carrier_hz = 0.4 * f_peak
-        notes.append(f"carrier = 0.4 x the peak {f_peak:.4g} Hz of the neighbouring-bead velocity cross-power")
+    if carrier_hz is not None:
+        return _tof_at_carrier(rec, setup, vel, float(carrier_hz), relative_bandwidth, min_beads, [])
+    # cross-power of neighbouring beads: the travelling wave adds up coherently over the pairs,
+    # uncorrelated sensor noise does not (a single bead's spectrum is dominated by differentiated
+    # noise at high frequency). Candidate carriers at quantiles of its distribution, low side
+    # first (weaker dispersion); the one with the smallest relative velocity error wins.
+    w = np.hanning(rec.n_time)[:, None]
+    spec = np.fft.rfft(vel * w, axis=0)
+    f = np.fft.rfftfreq(rec.n_time, 1.0 / fs)
+    cross = np.abs(np.sum(spec[:, :-1] * np.conj(spec[:, 1:]), axis=1))
+    cross[0] = 0.0
+    if not np.any(cross > 0):
+        raise IllPosedFitError("data: the record is constant in time; there is no wave to time")
+    cum = np.cumsum(cross) / cross.sum()
+    best, last_err = None, None
+    for qn in (0.2, 0.35, 0.5):
+        fc = float(f[min(int(np.searchsorted(cum, qn)), f.size - 1)])
+        if not (0 < fc < fs / 2):
+            continue
+        try:
+            g = _tof_at_carrier(rec, setup, vel, fc, relative_bandwidth, min_beads,
+                                [f"carrier = {qn:.2f} quantile of the neighbouring-bead velocity cross-power"])
+        except IllPosedFitError as exc:
+            last_err = exc
+            continue
+        if best is None or g.group_velocity_sigma / g.group_velocity < best.group_velocity_sigma / best.group_velocity:
+            best = g
+    if best is None:
+        raise last_err if last_err is not None else IllPosedFitError("data: no usable carrier frequency below fs/2")
+    return best
+
+
+def _tof_at_carrier(rec: ChainRecord, setup: ChainSetup, vel: np.ndarray, carrier_hz: float,
+                    relative_bandwidth: float, min_beads: int, notes: list) -> FirstGuess:
+    """Time of flight and energy decay of the band around ``carrier_hz`` (see time_of_flight_guess)."""
+    fs = rec.sampling_rate_hz
     if not (0 < carrier_hz < fs / 2):
         raise IllPosedFitError(f"carrier_hz = {carrier_hz!r} Hz is not allowed; must lie in (0, fs/2 = {fs / 2:.4g} Hz)")
     T = rec.n_time / fs
@@ -545,7 +567,8 @@ def time_of_flight_guess(record: ChainRecord, setup: ChainSetup, *, carrier_hz: 
             raise IllPosedFitError(
                 f"data: no detectable arrival: the envelope maxima at {carrier_hz:.4g} Hz do not advance along the chain "
                 f"(slope {slow:.3g} s/m, R^2 = {r2:.2f} over beads {rec.beads[use].tolist()}); the record may be noise, "
-                f"or the band is outside the pass band")
+                f"the band may lie outside the pass band, or the packet may be longer than the chain (incident and "
+                f"reflected waves overlap): give F0_guess and tau_guess, or carrier_hz")
         v_new = 1.0 / slow
         if v_est is not None and abs(v_new - v_est) < 1e-3 * v_est:
             v_est = v_new

@@ -1,0 +1,242 @@
+"""Inverse fits (dynamics.fitting) on synthetic data with known answers.
+
+References: the time-domain engine itself as data generator, run with a different integrator
+(compiled velocity Verlet) than the one inside the fit (exact matrix exponential), plus Gaussian
+noise; the closed-form monatomic dispersion and the Hertz law for the first guess; the closed-form
+k = 0 cut-off of the coupled chain (SPEC §8, derived by hand) and the thesis' fitted
+K~_S = 2.36e6 N/m (SPEC §7) for the band-edge inversion.
+"""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from dynamics import contact as hm
+from dynamics import drives as dr
+from dynamics import fitting as ft
+from dynamics import timedomain as td
+from dynamics.dispersion import chain_dispersion, plane_dispersion
+from dynamics.structures import ChainStiffness, ball_mass_inertia, hertz_chain, periodic_chain_cell
+
+R = 15.875e-3 / 2
+E, NU, RHO = 200e9, 0.30, 7650.0
+E2, NU2 = 160e9, 0.24
+F0_TRUE, TAU_TRUE = 1.8, 2.4e-3
+
+
+def _record(n, radius, F0, tau, drive, duration, noise_rel, seed, record_every=20, model="linear", scale=1.0,
+            dt=0.5e-6):
+    """Verlet run at dt = 0.5 us (phase error (w dt)^2 / 24 < 1e-4 at the 7 kHz cut-off, i.e.
+    < 6e-4 on F0 ~ w^6), recorded at 1 / (dt record_every), plus white noise of noise_rel x the peak."""
+    net = hertz_chain(n, radius, E, NU, RHO, F0)
+    res = td.simulate(net, drive, duration=duration, damping_tau=tau, integrator="verlet", model=model,
+                      dt=dt, record_every=record_every)
+    rec = ft.ChainRecord.from_dataset(res.dataset)
+    rng = np.random.default_rng(seed)
+    sigma = noise_rel * np.abs(rec.values).max()
+    noisy = scale * rec.values + sigma * scale * rng.standard_normal(rec.values.shape)
+    return replace(rec, values=noisy), sigma * abs(scale)
+
+
+@pytest.fixture(scope="module")
+def chain38():
+    """38-bead free chain, F0 = 1.8 N, tau = 2.4 ms (thesis §2.4.3), 20 kHz haversine of 1 nm,
+    4 ms at 100 kHz, noise 2 % of the peak displacement."""
+    drive = dr.Haversine(20e3, 1e-9)
+    rec, sigma = _record(38, R, F0_TRUE, TAU_TRUE, drive, 4e-3, 0.02, seed=7)
+    return rec, sigma, drive, ft.ChainSetup(38, R, E, NU, RHO)
+
+
+@pytest.fixture(scope="module")
+def fit38(chain38):
+    rec, _, drive, setup = chain38
+    return ft.fit_load_and_damping(rec, setup, drive)
+
+
+# --- closed forms used by the first guess ---------------------------------------------------
+@pytest.mark.parametrize("radius,E_,nu,F0", [(R, E, NU, 1.8), (4e-3, 210e9, 0.29, 0.3), (0.01, 70e9, 0.33, 25.0)])
+def test_hertz_inversion_round_trip(radius, E_, nu, F0):
+    """F0 -> K_N (dynamics.contact) -> F0 (closed-form inverse of K_N = 2 E* a_c): rtol 1e-12."""
+    setup = ft.ChainSetup(10, radius, E_, nu, RHO)
+    K_N = float(hm.normal_stiffness(F0, radius, E_, nu, radius))
+    assert setup.load_from_normal_stiffness(K_N) == pytest.approx(F0, rel=1e-12)
+
+
+def test_free_chain_group_velocity_matches_bloch_dispersion():
+    """Closed-form v_g = (a/2) sqrt(w_c^2 - w^2) used by the first guess against the Hellmann-Feynman
+    group velocity of the tracked u_x branch of the Bloch problem (second method); rtol 2e-3
+    (linear interpolation between 2001 k-points)."""
+    setup = ft.ChainSetup(10, R, E, NU, RHO)
+    st = setup.stiffness(1.8)
+    pd = plane_dispersion(periodic_chain_cell(R, setup.mass, setup.inertia, st), "sagittal", n_k=2001)
+    b = int(np.argmax(pd.polarisation[:, :, 0].mean(axis=0)))
+    for f in (1000.0, 3000.0, 6000.0):
+        v_cf, share = ft._mode_at_frequency(setup, 1.8, f)
+        v_bloch = np.interp(f, pd.f_hz[:, b], pd.group_velocity[:, b])
+        assert v_cf == pytest.approx(v_bloch, rel=2e-3)
+        assert share == 1.0
+
+
+def test_coupled_chain_group_velocity_inversion_round_trip():
+    """Coupled chain (beads on NdFeB, F = 10 N): v_g of the u_x-dominated branch at 6 kHz for
+    F0 = 3 N from the Bloch problem, inverted back to F0 by root finding: rtol 1e-3; the
+    translational share of a mode that also rotates lies in (0, 1)."""
+    setup = ft.ChainSetup(10, R, E, NU, RHO, F=10.0, E_substrate=E2, nu_substrate=NU2)
+    v, share = ft._mode_at_frequency(setup, 3.0, 6000.0)
+    assert np.isfinite(v) and 0.0 < share < 1.0
+    assert ft._load_from_group_velocity(setup, 6000.0, v) == pytest.approx(3.0, rel=1e-3)
+
+
+# --- first guess and full fit on the 38-bead chain -----------------------------------------
+def test_time_of_flight_guess_38_beads(chain38):
+    """First guess: envelope speed at the carrier within 3 % of the monatomic v_g(f_carrier) and
+    F0 within 30 %, tau within 50 % (F0 ~ v_g^6 amplifies the time-of-flight error; the guess only
+    has to fall in the basin of the least-squares refinement)."""
+    rec, _, _, setup = chain38
+    g = ft.time_of_flight_guess(rec, setup)
+    v_true, _ = ft._mode_at_frequency(setup, F0_TRUE, g.carrier_hz)
+    assert g.group_velocity == pytest.approx(v_true, rel=0.03)
+    assert g.F0 == pytest.approx(F0_TRUE, rel=0.3)
+    assert g.tau == pytest.approx(TAU_TRUE, rel=0.5)
+    assert g.beads.size >= 5
+
+
+def test_fit_recovers_F0_and_tau_within_stated_uncertainty(fit38, chain38):
+    """Least squares on the exact-propagator model recovers the Verlet-generated truth within 3
+    stated standard deviations and within 1 % (F0) / 3 % (tau); the residual standard deviation
+    equals the injected noise within 10 % (the model explains everything but the noise)."""
+    _, sigma, _, _ = chain38
+    f = fit38
+    assert abs(f.F0 - F0_TRUE) < 3 * f.F0_sigma + 1e-12
+    assert abs(f.tau - TAU_TRUE) < 3 * f.tau_sigma
+    assert f.F0 == pytest.approx(F0_TRUE, rel=0.01)
+    assert f.tau == pytest.approx(TAU_TRUE, rel=0.03)
+    assert f.noise_rms == pytest.approx(sigma, rel=0.1)
+    assert 0 < f.F0_sigma < 0.01 * F0_TRUE and 0 < f.tau_sigma < 0.05 * TAU_TRUE
+    assert f.fitted.shape == chain38[0].values.shape
+    assert abs(f.correlation[0, 1]) < 1
+
+
+def test_fit_other_chain_gaussian_burst_with_unknown_amplitude():
+    """Another case: 8 mm beads, 30 beads, F0 = 0.6 N, tau = 1.2 ms, 8 kHz Gaussian burst (3
+    cycles), data scaled by 0.7 (unknown sensor calibration) with 3 % noise: F0 within 3 sigma and
+    2 %, tau within 3 sigma and 5 %, scale 0.7 within 3 sigma. Verlet at dt = 0.25 us: its phase
+    error (< 3e-5 on F0 at 8 kHz) stays below the statistical sigma (~1e-4)."""
+    r = 4e-3
+    drive = dr.GaussianBurst(8000.0, 3, 1e-10)
+    rec, _ = _record(30, r, 0.6, 1.2e-3, drive, 3e-3, 0.03, seed=3, record_every=40, scale=0.7, dt=0.25e-6)
+    setup = ft.ChainSetup(30, r, E, NU, RHO)
+    f = ft.fit_load_and_damping(rec, setup, drive, fit_scale=True)
+    assert abs(f.F0 - 0.6) < 3 * f.F0_sigma and f.F0 == pytest.approx(0.6, rel=0.02)
+    assert abs(f.tau - 1.2e-3) < 3 * f.tau_sigma and f.tau == pytest.approx(1.2e-3, rel=0.05)
+    assert abs(f.scale - 0.7) < 3 * f.scale_sigma
+
+
+def test_fit_with_first_bead_imposed(chain38):
+    """Without the actuator model: bead 1's measured displacement drives beads 2..37. The input then
+    carries noise (errors in variables), so only 2 % on F0 and 10 % on tau are claimed."""
+    rec, _, _, setup = chain38
+    sub = rec.select(beads=np.arange(1, 38))
+    f = ft.fit_load_and_damping(sub, setup, "first-bead")
+    assert f.F0 == pytest.approx(F0_TRUE, rel=0.02)
+    assert f.tau == pytest.approx(TAU_TRUE, rel=0.1)
+
+
+# --- ill-posed input -----------------------------------------------------------------------
+def test_too_few_beads(chain38):
+    rec, _, drive, setup = chain38
+    with pytest.raises(ft.IllPosedFitError, match="bead"):
+        ft.time_of_flight_guess(rec.select(beads=[0, 5]), setup)
+    with pytest.raises(ft.IllPosedFitError, match="at least 2"):
+        ft.fit_load_and_damping(rec.select(beads=[5]), setup, drive, F0_guess=1.0, tau_guess=1e-3)
+
+
+def test_no_detectable_arrival_in_pure_noise(chain38):
+    rec, _, _, setup = chain38
+    noise = replace(rec, values=np.random.default_rng(0).standard_normal(rec.values.shape))
+    with pytest.raises(ft.IllPosedFitError, match="arrival|packet"):
+        ft.time_of_flight_guess(noise, setup)
+
+
+def test_bad_records_and_setups(chain38):
+    rec, _, drive, setup = chain38
+    with pytest.raises(ft.IllPosedFitError, match="n_beads"):
+        ft.fit_load_and_damping(rec, ft.ChainSetup(20, R, E, NU, RHO), drive, F0_guess=1.0, tau_guess=1e-3)
+    with pytest.raises(ft.IllPosedFitError, match="t0"):
+        ft.fit_load_and_damping(replace(rec, t0_s=3.3e-6), setup, drive, F0_guess=1.0, tau_guess=1e-3)
+    with pytest.raises(ft.IllPosedFitError, match="drive"):
+        ft.fit_load_and_damping(rec, setup, None, F0_guess=1.0, tau_guess=1e-3)
+    with pytest.raises(ft.IllPosedFitError, match="NaN"):
+        replace(rec, values=np.full_like(rec.values, np.nan))
+    with pytest.raises(ft.IllPosedFitError, match="beads"):
+        ft.ChainRecord(rec.values[:, :3], 1e5, [0, 2, 1], 2 * R)
+    with pytest.raises(ft.IllPosedFitError, match="n_beads"):
+        ft.ChainSetup(1, R, E, NU, RHO)
+
+
+# --- substrate shear stiffness from a band edge ----------------------------------------------
+def test_band_edge_reproduces_tracked_dispersion():
+    """band_edge_frequency (sorted eigenvalues, refined extremum) against the tracked bands of
+    chain_dispersion for K~_S = 2.36e6 N/m: lower edge (k = 0) and upper edge of band 0 (an
+    interior maximum, the ZGV point): rtol 1e-5."""
+    st = ChainStiffness.from_loads(4.0, R, E, NU, F=10.0, E_substrate=E2, nu_substrate=NU2, Kt_S=2.36e6)
+    m, I = ball_mass_inertia(R, RHO)
+    band0 = chain_dispersion(st, R, RHO, n_k=4001, planes=("sagittal",)).planes["sagittal"].bands[0]
+    assert ft.band_edge_frequency(st, R, m, I) == pytest.approx(band0.f_min_hz, rel=1e-5)
+    assert ft.band_edge_frequency(st, R, m, I, side="max") == pytest.approx(band0.f_max_hz, rel=1e-5)
+
+
+def test_substrate_shear_from_spec_band_edge():
+    """SPEC §7: lowest sagittal edge ~1870 Hz for F0 = 4 N, F = 10 N -> K~_S = 2.36e6 N/m (2 %,
+    the thesis' own tolerance), far below Mindlin's 1.38e7 N/m; lambda = F / K~_S."""
+    r = ft.fit_substrate_shear_stiffness(1870.0, F0=4.0, F=10.0, radius=R, E=E, nu=NU, rho=RHO,
+                                         band_edge_sigma_hz=20.0, E_substrate=E2, nu_substrate=NU2)
+    assert r.Kt_S == pytest.approx(2.36e6, rel=0.02)
+    assert r.Kt_S_hertz == pytest.approx(1.38e7, rel=0.02)
+    assert r.edge_hertz_hz == pytest.approx(3880, rel=0.02)
+    assert r.roughness == pytest.approx(10.0 / r.Kt_S, rel=1e-12)
+    assert r.edge_model_hz == pytest.approx(1870.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("F0,F,radius,Kt_S", [(2.0, 6.0, 4e-3, 5e5), (4.0, 10.0, R, 2.36e6)])
+def test_substrate_shear_against_closed_form_k0_cutoff(F0, F, radius, Kt_S):
+    """Known K~_S -> edge from the Bloch dispersion -> fitted K~_S equals it (rtol 1e-6), and the
+    hand-derived k = 0 cut-off Omega^4 - (4p + eta2 (1+p)) Omega^2 + 4 p eta2 = 0 (SPEC §8)
+    solved for eta2 = Omega^2 (4p - Omega^2) / (4p - (1+p) Omega^2) gives the same K~_S (rtol 1e-6)."""
+    m, I = ball_mass_inertia(radius, RHO)
+    st = ChainStiffness.from_loads(F0, radius, E, NU, F=F, E_substrate=E2, nu_substrate=NU2, Kt_S=Kt_S)
+    f_edge = chain_dispersion(st, radius, RHO, n_k=2001, planes=("sagittal",)).planes["sagittal"].bands[0].f_min_hz
+    r = ft.fit_substrate_shear_stiffness(f_edge, F0=F0, F=F, radius=radius, E=E, nu=NU, rho=RHO,
+                                         E_substrate=E2, nu_substrate=NU2)
+    assert r.Kt_S == pytest.approx(Kt_S, rel=1e-6)
+    p = m * radius**2 / I
+    W = (2 * np.pi * f_edge) ** 2 * m / st.K_S
+    eta2 = W * (4 * p - W) / (4 * p - (1 + p) * W)
+    assert r.Kt_S == pytest.approx(eta2 * st.K_S, rel=1e-6)
+    # the roughness form of the same contact gives the same edge
+    st_l = ChainStiffness.from_loads(F0, radius, E, NU, F=F, E_substrate=E2, nu_substrate=NU2, roughness=r.roughness)
+    assert ft.band_edge_frequency(st_l, radius, m, I) == pytest.approx(f_edge, rel=1e-6)
+
+
+def test_substrate_shear_uncertainty_matches_refits():
+    """First-order sigma(K~_S) = sigma_f / |d f/d K~_S| against refits at f +- sigma_f (a second
+    method): rtol 2 % for sigma_f = 10 Hz; the F0 contribution against refits at F0 +- sigma_F0."""
+    kw = dict(F=10.0, radius=R, E=E, nu=NU, rho=RHO, E_substrate=E2, nu_substrate=NU2)
+    r = ft.fit_substrate_shear_stiffness(1870.0, F0=4.0, band_edge_sigma_hz=10.0, F0_sigma=0.2, **kw)
+    up = ft.fit_substrate_shear_stiffness(1880.0, F0=4.0, **kw).Kt_S
+    dn = ft.fit_substrate_shear_stiffness(1860.0, F0=4.0, **kw).Kt_S
+    assert r.sigma_contributions["band_edge"] == pytest.approx(abs(up - dn) / 2, rel=0.02)
+    upF = ft.fit_substrate_shear_stiffness(1870.0, F0=4.2, **kw).Kt_S
+    dnF = ft.fit_substrate_shear_stiffness(1870.0, F0=3.8, **kw).Kt_S
+    assert r.sigma_contributions["F0"] == pytest.approx(abs(upF - dnF) / 2, rel=0.05)
+    assert r.Kt_S_sigma == pytest.approx(np.hypot(r.sigma_contributions["band_edge"], r.sigma_contributions["F0"]), rel=1e-9)
+
+
+def test_band_edge_outside_reachable_range():
+    kw = dict(F0=4.0, F=10.0, radius=R, E=E, nu=NU, rho=RHO, E_substrate=E2, nu_substrate=NU2)
+    with pytest.raises(ft.IllPosedFitError, match="band_edge = 20000 Hz is outside the range reachable"):
+        ft.fit_substrate_shear_stiffness(20000.0, **kw)
+    with pytest.raises(ft.IllPosedFitError, match="band_edge"):
+        ft.fit_substrate_shear_stiffness(-5.0, **kw)
+    with pytest.raises(ft.IllPosedFitError, match="band = 7"):
+        ft.fit_substrate_shear_stiffness(1870.0, band=7, **kw)
