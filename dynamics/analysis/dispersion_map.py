@@ -198,10 +198,14 @@ def dispersion_map(data, *, time_window: str | tuple | None = "hann", space_wind
         freq, spec_t = freq[keep], spec_t[keep]
     spec_t *= wx[None, :]
     # exp(+i k x_n): numpy's unscaled inverse transform along the bead axis
-    spec = sfft.ifft(spec_t, n=nfx, axis=1, norm="forward", workers=-1)
-    spec = sfft.fftshift(spec, axes=1)
+    spec = sfft.ifft(spec_t, n=nfx, axis=1, norm="forward", workers=-1, overwrite_x=True)
+    del spec_t
+    # magnitude first, then reorder the (half as large) real array to ascending k
+    amp = np.abs(spec)
+    del spec
+    amp = sfft.fftshift(amp, axes=1)
+    amp *= 2.0 / (wt.sum() * wx.sum())
     k = sfft.fftshift(sfft.fftfreq(nfx, d=a)) * 2 * np.pi
-    amp = np.abs(spec) * (2.0 / (wt.sum() * wx.sum()))
     return DispersionMap(freq, k, amp, a, df_native, dk_native)
 
 

@@ -88,9 +88,13 @@ def test_automatic_windows_exclude_reflections_and_forced_window_warns():
 
 def test_harmonics_above_nyquist_are_flagged():
     u, _ = synthetic_beating(n_site=30, n_time=3000)
-    with pytest.warns(AnalysisWarning, match="Nyquist"):
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
         r = harmonic_amplitudes(u, 3000.0, n_harmonics=25, sampling_rate_hz=FS, spacing_m=A_LATTICE,
                                 group_velocity_m_s=300.0, onset_s=0.0)
+    msgs = [str(w.message) for w in rec if issubclass(w.category, AnalysisWarning)]
+    assert any("Nyquist" in m and "[20, 21, 22, 23, 24, 25]" in m for m in msgs)
+    assert any("no reflection-free window" in m for m in msgs)  # the far beads of this short chain
     assert np.all(np.isnan(r.amplitude[:, 19:]))
     assert np.all(np.isfinite(r.amplitude[r.reflection_free, :19]))
     with pytest.raises(ValueError, match="Nyquist"):
