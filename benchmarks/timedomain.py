@@ -165,9 +165,13 @@ def throughput(quick=False):
         for label, integ, kernel, frac in (("verlet_chain", "verlet", "chain", 1), ("verlet_generic", "verlet", "generic", 1),
                                            ("rk4", "rk4", "auto", 4)):
             s = max(100, steps // frac)
-            res = td.simulate(net, drive, duration=s * 1.25e-6, dt=1.25e-6, model="nonlinear", integrator=integ,
-                              kernel=kernel, record_every=max(1, s // 20), record_beads=beads, damping_tau=2.4e-3)
-            row[label] = res.summary["dof_steps_per_second"]
+            best = 0.0
+            for _ in range(3 if not quick else 1):  # best of 3: the machine is shared
+                res = td.simulate(net, drive, duration=s * 1.25e-6, dt=1.25e-6, model="nonlinear", integrator=integ,
+                                  kernel=kernel, record_every=max(1, s // 20), record_beads=beads, damping_tau=2.4e-3)
+                best = max(best, res.summary["dof_steps_per_second"])
+            row[label] = best
+            row[label + "_kernel"] = res.summary["kernel"]
         out.append(row)
         print(f"  N = {n:>7}: " + ", ".join(f"{k} {v:.3g}" for k, v in row.items() if isinstance(v, float)), flush=True)
     return out
@@ -226,7 +230,7 @@ def plot(result, path):
     tp = result["throughput"]
     n = [r["n_beads"] for r in tp]
     for key, m, lab in (("verlet_chain", "o-", "Verlet, fused chain kernel"), ("verlet_generic", "s-", "Verlet, generic CSR kernel"),
-                        ("rk4", "^-", "RK4 (4 force evaluations/step)")):
+                        ("rk4", "^-", "RK4, fused chain kernel (4 force evaluations/step)")):
         ax.loglog(n, [r[key] for r in tp], m, label=lab)
     mil = result.get("million")
     if mil and "dof_steps_per_second" in mil:

@@ -403,6 +403,39 @@ def _chain_forces(q, v, u, a, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_
 
 
 @njit(cache=True)
+def _chain_step_forces(q, v, u, a, minv, mass, gamma, inv_den, kind, cA, cd0, cF0, ck2, ck3, ck4,
+                       k_left, b_val, hdt):
+    """Contact forces, accelerations and the closing Verlet half-kick of the chain in one pass.
+
+    Divisions are replaced by the precomputed ``mass`` = 1/minv and ``inv_den`` =
+    1/(1 + gamma dt/2) (the loop is compute-bound for chains that fit in cache); the actuator
+    spring of DOF 0 enters as the force of a contact on its left.
+    Returns the dissipated power sum m gamma v^2 after the kick.
+    """
+    n = q.shape[0]
+    # the driver bead's actuator spring enters as the "left contact force" of DOF 0
+    Fl = b_val * u - k_left * q[0]
+    pd = 0.0
+    for r in range(n):
+        k = kind[r]
+        Fr = 0.0
+        if k >= 0:
+            xi = q[r] - q[r + 1] if r < n - 1 else q[r]
+            if k == NL_HERTZ:
+                d = cd0[r] + xi
+                Fr = cA[r] * d * math.sqrt(d) - cF0[r] if d > 0.0 else -cF0[r]
+            else:
+                Fr = xi * (ck2[r] + xi * (ck3[r] + xi * ck4[r]))
+        ar = (Fl - Fr) * minv[r]
+        a[r] = ar
+        vr = (v[r] + hdt * ar) * inv_den[r]
+        v[r] = vr
+        pd += gamma[r] * mass[r] * vr * vr
+        Fl = Fr
+    return pd
+
+
+@njit(cache=True)
 def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_rec, e_rec,
                  minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val,
                  dcode, dpar, dtt, dtu, energy_scale, energy_tol):
@@ -417,6 +450,8 @@ def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v
     n = q.shape[0]
     a = np.empty(n)
     hdt = 0.5 * dt
+    mass = 1.0 / minv
+    inv_den = 1.0 / (1.0 + hdt * gamma)
     u = drive_value(dcode, dpar, dtt, dtu, t0)
     _chain_forces(q, v, u, a, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, hdt, False)
     e0 = _chain_energy(q, v, minv, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left)
@@ -437,7 +472,8 @@ def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v
             q[r] += dt * v[r]
         t = t0 + step * dt
         u = drive_value(dcode, dpar, dtt, dtu, t)
-        pd1 = _chain_forces(q, v, u, a, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, hdt, True)
+        pd1 = _chain_step_forces(q, v, u, a, minv, mass, gamma, inv_den, kind, cA, cd0, cF0, ck2, ck3, ck4,
+                                 k_left, b_val, hdt)
         pin1 = u * b_val * v[0]
         W += hdt * (pin + pin1)
         D += hdt * (pd + pd1)
