@@ -125,6 +125,7 @@ def compute_forces(scene, laws, layout, opts, resolution: float | None = None, d
     from meshes.builders import build_mesh
     from pipelines.geometry_scene import field_inputs
 
+    contacts = contacts_of(scene, layout)  # validates bead overlaps before any meshing
     bodies, mats, B_applied = field_inputs(scene)
     for name, law in laws.items():
         mats[name] = SoftMagnetic(law, name=name)
@@ -151,7 +152,6 @@ def compute_forces(scene, laws, layout, opts, resolution: float | None = None, d
         masses = [rho * math.pi / 6 * b.body.diameter ** 3 for b in scene.beads]
     normals = (0.0, 1.0, 0.0)
     sup = support_loads(bead_F, normals=normals, masses=masses) if len(bead_F) else []
-    contacts = contacts_of(scene, layout)
     centers = np.array([b.body.center for b in scene.beads]).reshape(-1, 3)
 
     def force_on_set(beads):

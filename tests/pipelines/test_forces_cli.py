@@ -1,0 +1,101 @@
+"""``magran forces``: JSON output, loads bookkeeping, and one-line errors with exit status 2.
+
+References: the 8 mm bead on one B1 magnet (thesis: 4.7 N from 3D FEM, 4.5 N measured; 3 %
+from the FEM value, within the 10 % measurement band); Newton's third law between the bead and
+its magnet (1 %); the support load is the downward magnetic pull (definition, SPEC §3).
+"""
+import json
+import textwrap
+
+import pytest
+
+from pipelines.cli import main
+
+MAGNET = """
+[layout.magnet]
+shape = "cylinder"
+diameter = "4 mm"
+height = "10 mm"
+remanence = "1.32 T"
+mu_r = 1.05
+"""
+
+
+def _write(tmp_path, text, name="scene.toml"):
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return str(p)
+
+
+def test_bead_on_magnet_json(tmp_path, capsys):
+    scene = _write(tmp_path, """
+    [model]
+    resolution = 2
+    [layout]
+    kind = "chain"
+    count = 1
+    diameter = "8 mm"
+    magnet_gap = "contact"
+    [layout.bead]
+    mu_r = 700
+    [forces]
+    tolerance = 0.01
+    """ + MAGNET)
+    assert main(["forces", scene, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["model"] == "axisym" and out["method"] == "volume" and out["seconds"] > 0
+    kinds = [(b["kind"], b["index"]) for b in out["bodies"]]
+    assert kinds == [("magnet", 0), ("bead", 0)]
+    Fm, Fb = out["bodies"][0]["force"][1], out["bodies"][1]["force"][1]
+    assert Fb == pytest.approx(-Fm, rel=0.01)
+    assert out["beads"][0]["F_support"] == pytest.approx(-Fb)
+    assert out["beads"][0]["F_support"] == pytest.approx(4.7, rel=0.03)
+    assert out["beads"][0]["F_support"] == pytest.approx(4.5, rel=0.10)
+    assert out["contacts"] == [] and out["check"]["max_change"] < 0.01 * out["check"]["scale"]
+
+
+def test_touching_stack_linear_fails_440C_converges(tmp_path, capsys):
+    """Vertical stack magnet / bead / bead (axisymmetric): with linear mu = 700 the contact force
+    is mesh-dependent and the command refuses to print it; with bh = "440C" it converges."""
+    body = """
+    [model]
+    resolution = 1
+    [[magnets]]
+    center = [0.0, -5e-3, 0.0]
+    diameter = "4 mm"
+    height = "10 mm"
+    remanence = "1.32 T"
+    [[beads]]
+    center = [0.0, 7.9375e-3, 0.0]
+    diameter = "15.875 mm"
+    {mat}
+    [[beads]]
+    center = [0.0, 23.8125e-3, 0.0]
+    diameter = "15.875 mm"
+    {mat}
+    """
+    lin = _write(tmp_path, body.format(mat="mu_r = 700"), "lin.toml")
+    assert main(["forces", lin, "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "did not converge" in err and len(err.strip().splitlines()) == 1
+    sat = _write(tmp_path, body.format(mat='bh = "440C"'), "sat.toml")
+    assert main(["forces", sat, "--json", "--tolerance", "0.03"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    (c,) = out["contacts"]
+    assert (c["i"], c["j"]) == (0, 1)
+    assert 0.3 < c["F0"] < 1.0  # converged saturating value ~0.56 N (benchmarks/contact_force.py)
+
+
+@pytest.mark.parametrize("snippet, match", [
+    ("[layout]\ncount = 0\ndiameter = \"8 mm\"\n", "count"),
+    ("[[beads]]\ncenter = [0, 0, 0]\ndiameter = 0.01\n[[beads]]\ncenter = [0.005, 0, 0]\ndiameter = 0.01\n", "overlap"),
+    ("[[beads]]\ncenter = [0, 0, 0]\ndiameter = 0.01\nbh = \"bad.csv\"\n", "line 4"),
+    ("[[beads]]\ncenter = [0, 0, 0]\ndiameter = 0.01\n[forces]\nmethod = \"magic\"\n", "forces.method"),
+    ("[[beads]]\ncenter = [0, 0, 0]\ndiameter = 0.01\nbh = \"unobtainium\"\n", "built-in"),
+])
+def test_bad_input_one_line_exit_2(tmp_path, capsys, snippet, match):
+    (tmp_path / "bad.csv").write_text("H,B\n0,0\n100,0.5\n200,0.4\n")
+    scene = _write(tmp_path, snippet)
+    assert main(["forces", scene]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and match in err, err
