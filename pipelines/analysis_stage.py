@@ -435,7 +435,9 @@ def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: Analysis
     first = per[dof[0]]
     summary = {k: v for k, v in first.items() if k != "analysis"}
     summary["analysis"] = {"per_dof": {d: r["analysis"] for d, r in per.items()}}
-    pol = _polarisation_at_carrier(data, section, dof, ctx)
+    # a mode's polarisation mixes a translation with a rotation of the same plane; two translations of
+    # different arms (Gamma structure) are not one mode, so no fraction is reported for them
+    pol = _polarisation_at_carrier(data, section, dof, ctx) if any(d.startswith("phi") for d in dof) else None
     if pol is not None:
         summary["analysis"]["polarisation_at_carrier"] = pol
     summary["analysis"]["warnings"] = [w for r in per.values() for w in r["analysis"]["warnings"]]
