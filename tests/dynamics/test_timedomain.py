@@ -332,3 +332,36 @@ def test_subset_assembly_equals_lattice_stiffness_matrix():
         K3 = stiffness_matrix(net).toarray()[np.ix_(idx, idx)]
         np.testing.assert_allclose(K2.toarray(), K3, rtol=1e-12, atol=1e-9)
         assert off == 0.0
+
+
+def test_second_harmonic_beating_nodes_weakly_nonlinear_chain():
+    """Second-harmonic beating in a lossless Hertz chain (thesis (3.8)-(3.9), SPEC §6-§7).
+
+    A 3 kHz sine (2 ms linear ramp, delta/delta0 = 0.02) drives a 200-bead free chain with
+    F0 = 1.7 N. In a window free of reflections (10-14 ms, 12 periods) the 2nd-harmonic amplitude
+    along the chain vanishes at sites n_l = 2 pi l / Delta_k, Delta_k = |2 k(omega) a - k(2 omega) a|,
+    k a = 2 arcsin(omega / omega_c), omega_c from the linear K_N (f_c = 7.06 kHz here; the
+    thesis' 7.17 kHz and nodes 24, 49, 73, 98 run 1.6 % high, SPEC §7). The first four nodes
+    (V-shaped minima, refined linearly) agree within 0.6 site. At larger amplitude the nodes
+    move closer (amplitude-dependent dispersion), so the weak case is the clean oracle."""
+    F0_, f = 1.7, 3000.0
+    net = st.hertz_chain(200, R, E, NU, RHO, F0_)
+    c = net.contacts[0]
+    d0 = (c.load / c.hertz_A) ** (2 / 3)
+    res = td.simulate(net, dr.RampedSine(f, 0.02 * d0, ramp=2e-3), duration=14e-3, dt=1e-6, model="nonlinear",
+                      driver=LOSSLESS, record_every=5)
+    u = _disp(res)[:, :, 0]
+    t = res.dataset.time.values
+    w = (t >= 10e-3) & (t < 14e-3 - 1e-12)
+    A2 = np.abs(np.mean(u[w] * np.exp(-2j * 2 * np.pi * f * t[w])[:, None], axis=0))
+    m, _ = st.ball_mass_inertia(R, RHO)
+    wc = 2 * math.sqrt(float(hm.normal_stiffness(F0_, R, E, NU, R)) / m)
+    w1 = 2 * math.pi * f
+    dk = abs(2 * 2 * math.asin(w1 / wc) - 2 * math.asin(2 * w1 / wc))
+    for l in range(1, 5):
+        n0 = 2 * math.pi * l / dk
+        lo = int(n0) - 6
+        i = lo + int(np.argmin(A2[lo:lo + 13]))
+        a, b = A2[i - 1], A2[i + 1]
+        node = i - 1 + 2 * a / (a + b)
+        assert node == pytest.approx(n0, abs=0.6), (l, node, n0)
