@@ -58,7 +58,7 @@ def run(net, drive, model, integrator, duration, *, dt=None, rtol=None, repeat=3
     kw = dict(duration=duration, model=model, integrator=integrator, damping_tau=2.4e-3)
     if integrator == "dop853":
         kw.update(dt=REC_DT, record_every=1, rtol=rtol)
-        repeat = 1
+        repeat = min(repeat, 2)
     else:
         kw.update(dt=dt, record_every=int(round(REC_DT / dt)))
     best, res = math.inf, None
@@ -81,7 +81,7 @@ def work_precision(case, quick=False):
         ref, _, _ = run(net, drive, model, "exact", T, dt=REC_DT / 40, repeat=1)
         ref_name = "exact propagator, dt = 0.25 us"
     else:
-        ref, _, _ = run(net, drive, model, "dop853", T, rtol=1e-13)
+        ref, _, _ = run(net, drive, model, "dop853", T, rtol=1e-13, repeat=1)
         ref_name = "DOP853, rtol = 1e-13"
         # the reference itself, checked against RK4 at a tiny step
         chk, _, _ = run(net, drive, model, "rk4", T, dt=REC_DT / 80, repeat=1)
@@ -92,7 +92,7 @@ def work_precision(case, quick=False):
     div = [1, 2, 4, 8, 16, 32, 64] if not quick else [1, 4, 16]
     sweeps = {"verlet": [REC_DT / k for k in div], "rk4": [REC_DT / k for k in div[:-1]]}
     if model == "linear":
-        sweeps["exact"] = [REC_DT / k for k in (1, 2, 4, 8)]
+        sweeps["exact"] = [REC_DT / k for k in (1, 2, 4, 8, 16)]
     for integ, dts in sweeps.items():
         pts = []
         for dt in dts:

@@ -909,9 +909,12 @@ def _run_exact(system: System, q, v, dt, nsteps, record_every, rec_idx, dcode, d
                          f"(limit 2000): use verlet or rk4")
     t0 = _time.perf_counter()
     Kd = system.K.toarray()
+    # balanced state z = [w_s q, v] (w_s ~ the stiffest frequency): displacement and velocity
+    # blocks of A h are then both O(omega h), so expm needs few squarings and keeps its accuracy
+    w_s = math.sqrt(max(float(np.max(np.abs(np.diag(Kd)) * system.minv)), 1e-300))
     A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -system.minv[:, None] * Kd
+    A[:n, n:] = w_s * np.eye(n)
+    A[n:, :n] = -(system.minv[:, None] * Kd) / w_s
     A[n:, n:] = -np.diag(system.gamma)
     beta = np.concatenate([np.zeros(n), system.minv * system.b])
     # exp([[A h, h beta e1^T], [0, J]]), J the 4x4 shift: columns k = h phi_(k+1)(A h) beta
@@ -929,8 +932,9 @@ def _run_exact(system: System, q, v, dt, nsteps, record_every, rec_idx, dcode, d
     full = nsamp * 2 * n <= 5e7
     ridx = np.arange(2 * n, dtype=np.int64) if full else np.concatenate([rec_idx, n + rec_idx]).astype(np.int64)
     z_rec = np.zeros((nsamp, ridx.size))
-    z = np.concatenate([q, v])
+    z = np.concatenate([w_s * q, v])
     status, done = _k.propagate_linear(z, Phi, P, u_nodes, record_every, nsteps, ridx, z_rec)
+    z_rec[:, :ridx.size // 2] /= w_s  # back to displacements (the first half of ridx is q)
     seconds = _time.perf_counter() - t0
     if status != _k.OK:
         raise NumericalInstabilityError(f"exact: the state became NaN/infinite at step {done}")
