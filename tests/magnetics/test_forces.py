@@ -162,3 +162,27 @@ def test_converged_force_validates_levels():
     assert info["change"] < 1e-8
     with pytest.raises(ValueError, match="method"):
         body_force(None, 0, "magic")
+
+
+def test_alternating_polarity_attracts_aligned_barely_repels():
+    """Two beads 1 mm apart on two magnets (planar model, N/m: cheap; the 3D numbers are in
+    benchmarks/contact_force.py and the docs). Alternating polarity sends the flux of one magnet
+    through both beads, so they attract; aligned polarity magnetises them side by side in
+    parallel, a weak dipolar repulsion (thesis Fig. 1.17(d)). Reference: the sign rule of two
+    parallel/antiparallel dipoles; measured ratio |F0_aligned| / F0_alternating = 0.17 (< 0.3).
+    Also Newton's third law on four bodies: the sum of the forces is < 0.1 % of the largest."""
+    R, gap = 15.875e-3 / 2, 1e-3
+    xs = (-R - gap / 2, R + gap / 2)
+    F0 = {}
+    for pol in (-1.0, 1.0):
+        bodies = [Cylinder("m0", (xs[0], -5e-3, 0), (0, 1, 0), 4e-3, 10e-3),
+                  Cylinder("m1", (xs[1], -5e-3, 0), (0, 1, 0), 4e-3, 10e-3),
+                  Sphere("b0", (xs[0], R, 0), 2 * R), Sphere("b1", (xs[1], R, 0), 2 * R)]
+        mats = {"m0": PermanentMagnet((0, B1, 0)), "m1": PermanentMagnet((0, pol * B1, 0)),
+                "b0": SoftMagnetic(700.0), "b1": SoftMagnetic(700.0)}
+        v = view_from_solution(solve_scene(bodies, mats, model="planar", resolution=1.0))
+        F = np.array([body_force(v, k).force for k in range(4)])
+        assert np.all(np.abs(F.sum(axis=0)) < 1e-3 * np.abs(F).max())
+        F0[pol] = -F[3, 0]  # pull of bead 1 towards bead 0
+    assert F0[-1.0] > 0
+    assert F0[1.0] < 0 and abs(F0[1.0]) < 0.3 * F0[-1.0], F0
