@@ -532,7 +532,7 @@ def _weights(basis, scene, model):
 
 
 def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.0, 0.0, 0.0), order: int = 2,
-                boundary: str | None = None, solver: str = "auto", tol: float = 1e-10,
+                boundary: str | None = None, solver: str = "auto", tol: float = 1e-9,
                 nonlinear_tol: float = 1e-8, max_iterations: int = 40, reason: str = "") -> FieldSolution:
     """Solve the reduced-scalar-potential problem on a meshed scene.
 

@@ -18,7 +18,8 @@ rejected.
 
 Sizes are controlled by ONE dimensionless ``resolution`` (1 = default, 2 = twice finer):
 ``h_body = L_min / (4 resolution)`` on and inside the bodies (``L_min`` = smallest body
-dimension), ``h_contact = h_body / 8`` at contact points and ``min(h_body, max(gap/2, h_contact))``
+dimension, a sphere's radius), curved surfaces with at least ``20 resolution`` elements per
+2 pi of curvature, ``h_contact = h_body / 8`` at contact points and ``min(h_body, max(gap/2, h_contact))``
 in gaps narrower than ``h_body``; the size grows linearly (slope ``grading`` = 0.2) with the
 distance from those features up to ``h_far`` = outer radius / (6 resolution) at the outer boundary.
 
@@ -360,7 +361,9 @@ def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | 
         cm = np.array([0.0, c3[1]])
     cm3 = np.array([cm[0], cm[1], cm[2] if len(cm) > 2 else 0.0])
 
-    L = min(b.min_dimension for b in bodies)
+    # body length scale: smallest dimension, the radius for spheres (their surface must be
+    # resolved too: a polygon of few sides changes the demagnetising factor)
+    L = min(b.radius if isinstance(b, Sphere) else b.min_dimension for b in bodies)
     h_body = L / (4.0 * resolution)
     h_contact = h_body / contact_refinement
     h_far = max(h_body, R / (6.0 * resolution))
@@ -442,6 +445,14 @@ def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | 
                 pairs.append((t, best))
             gmsh.model.mesh.setPeriodic(dim - 1, [p[0] for p in pairs], [p[1] for p in pairs], aff)
 
+        # embedded points carry their own size, without which gmsh's 3D Delaunay does not
+        # refine the volume around them
+        if kelvin:
+            gmsh.model.mesh.setSize([(0, kel_center_pt)], h_far)
+        for g_, (d0, t0) in zip([g for g in gaps if g[2] < h_body], gap_pts):
+            for d, t in omap[nair + sum(len(bt) for bt in body_tags) + gap_pts.index((d0, t0))]:
+                if d == 0:
+                    gmsh.model.mesh.setSize([(0, t)], max(h_contact, min(h_body, g_[2] / 2)))
         # size fields
         fld = gmsh.model.mesh.field
         fields = []
@@ -489,7 +500,8 @@ def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | 
         fld.setAsBackgroundMesh(fmin)
         gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
         gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
-        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+        # curved surfaces: at least 20 x resolution elements per 2 pi of curvature
+        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", max(12, int(round(20 * resolution))))
         gmsh.option.setNumber("Mesh.MeshSizeMax", h_far)
         gmsh.option.setNumber("Mesh.Algorithm", 6)
         gmsh.option.setNumber("Mesh.Algorithm3D", 1)
