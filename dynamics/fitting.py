@@ -319,6 +319,7 @@ class FirstGuess:
     group_velocity: float
     group_velocity_sigma: float
     decay_np_m: float
+    decay_sigma_np_m: float
     translational_share: float
     beads: np.ndarray
     arrival_s: np.ndarray
@@ -329,17 +330,30 @@ class FirstGuess:
         return {"F0": self.F0, "tau": self.tau if math.isfinite(self.tau) else None, "K_N": self.K_N,
                 "carrier_hz": self.carrier_hz, "bandwidth_hz": self.bandwidth_hz,
                 "group_velocity": self.group_velocity, "group_velocity_sigma": self.group_velocity_sigma,
-                "decay_np_m": self.decay_np_m, "translational_share": self.translational_share,
+                "decay_np_m": self.decay_np_m, "decay_sigma_np_m": self.decay_sigma_np_m, "translational_share": self.translational_share,
                 "beads": self.beads.tolist(), "arrival_s": self.arrival_s.tolist(), "notes": list(self.notes)}
 
 
-def _bandpass(values: np.ndarray, fs: float, carrier: float, sigma_f: float) -> np.ndarray:
-    """Zero-phase Gaussian band-pass (std ``sigma_f``, Hz) along axis 0, zero-padded (no wrap-around)."""
+def _bandpass(values: np.ndarray, fs: float, carrier: float, sigma_f: float, whiten: bool = True) -> np.ndarray:
+    """Zero-phase Gaussian band-pass (std ``sigma_f``, Hz) along axis 0, zero-padded (no wrap-around).
+
+    ``whiten`` divides the band by the rms magnitude spectrum over all columns (one real factor
+    for every bead, so arrival-time differences and decay ratios are untouched): without it the
+    slope of the source spectrum across the band moves the packet's effective centre frequency
+    away from ``carrier`` and biases v_g(carrier).
+    """
     n = values.shape[0]
     nf = sfft.next_fast_len(2 * n, real=True)
     spec = sfft.rfft(values, n=nf, axis=0)
     f = sfft.rfftfreq(nf, d=1.0 / fs)
-    spec *= np.exp(-0.5 * ((f - carrier) / sigma_f) ** 2)[:, None]
+    gauss = np.exp(-0.5 * ((f - carrier) / sigma_f) ** 2)
+    if whiten:
+        ref = np.sqrt(np.mean(np.abs(spec) ** 2, axis=1))
+        band = gauss > 1e-3
+        top = ref[band].max() if np.any(band) else 0.0
+        if top > 0:
+            gauss = gauss * top / np.maximum(ref, 1e-2 * top)
+    spec *= gauss[:, None]
     return sfft.irfft(spec, n=nf, axis=0)[:n]
 
 
@@ -515,23 +529,51 @@ def time_of_flight_guess(record: ChainRecord, setup: ChainSetup, *, carrier_hz: 
     cross[0] = 0.0
     if not np.any(cross > 0):
         raise IllPosedFitError("data: the record is constant in time; there is no wave to time")
-    cum = np.cumsum(cross) / cross.sum()
-    best, last_err = None, None
-    for qn in (0.2, 0.35, 0.5):
-        fc = float(f[min(int(np.searchsorted(cum, qn)), f.size - 1)])
-        if not (0 < fc < fs / 2):
+    # usable band: where the coherent cross-power exceeds 5 % of its maximum; carriers in the
+    # lower part of it, where the branch is least dispersive (a packet near the cut-off spreads
+    # and its envelope no longer travels at v_g(carrier))
+    # noise has a random phase from pair to pair: its normalised cross-power (coherence across
+    # the chain) is ~ 1/sqrt(pairs), a travelling wave's is ~ 1
+    coher = cross / np.maximum(np.sum(np.abs(spec[:, :-1]) * np.abs(spec[:, 1:]), axis=1), np.finfo(float).tiny)
+    # the contiguous band around the cross-power peak (isolated noise bins elsewhere may pass)
+    ok = (cross >= 0.05 * cross.max()) & (coher >= 0.3)
+    i_pk = int(np.argmax(cross))
+    if not ok[i_pk] or coher[i_pk] < 0.5:
+        raise IllPosedFitError("data: no detectable arrival: no frequency band where neighbouring beads move coherently "
+                               f"(coherence {coher[i_pk]:.2f} at the cross-power peak {f[i_pk]:.4g} Hz; the record looks like noise)")
+    lo_i = hi_i = i_pk
+    while lo_i > 1 and ok[lo_i - 1]:
+        lo_i -= 1
+    while hi_i < f.size - 1 and ok[hi_i + 1]:
+        hi_i += 1
+    f_lo, f_hi = float(f[lo_i]), float(f[hi_i])
+    found, last_err = [], None
+    for qn in (0.1, 0.2, 0.3, 0.4):
+        fc = f_lo + qn * (f_hi - f_lo)
+        if not (0 < fc < fs / 2) or any(abs(fc - g.carrier_hz) < 1e-9 for g in found):
             continue
         try:
-            g = _tof_at_carrier(rec, setup, vel, fc, relative_bandwidth, min_beads,
-                                [f"carrier = {qn:.2f} quantile of the neighbouring-bead velocity cross-power"])
+            found.append(_tof_at_carrier(rec, setup, vel, fc, relative_bandwidth, min_beads,
+                                         [f"carrier at {qn:.1f} of the band {f_lo:.4g}..{f_hi:.4g} Hz where the neighbouring-bead velocity cross-power exceeds 5 % of its peak"]))
         except IllPosedFitError as exc:
             last_err = exc
-            continue
-        if best is None or g.group_velocity_sigma / g.group_velocity < best.group_velocity_sigma / best.group_velocity:
-            best = g
-    if best is None:
+    if not found:
         raise last_err if last_err is not None else IllPosedFitError("data: no usable carrier frequency below fs/2")
-    return best
+    # median over the carriers: one band can be spoilt by noise, a reflection or dispersion
+    F0s = np.array([g.F0 for g in found])
+    taus = np.array([g.tau for g in found])
+    best = found[int(np.argmin(np.abs(np.log(F0s / np.median(F0s)))))]
+    # damping rate: inverse-variance mean over the carriers (a low, narrow band holds few
+    # independent samples and a noisy decay), a lossless band counting as gamma = 0
+    gam = np.array([g.decay_np_m * g.group_velocity / g.translational_share for g in found])
+    gsig = np.array([g.decay_sigma_np_m * g.group_velocity / g.translational_share for g in found])
+    wts = np.where(np.isfinite(gsig) & (gsig > 0), 1.0 / np.maximum(gsig, 1e-300) ** 2, 0.0)
+    gamma_med = float(np.sum(wts * gam) / np.sum(wts)) if np.sum(wts) > 0 else float(np.median(np.maximum(gam, 0)))
+    tau_med = 1.0 / gamma_med if gamma_med > 0 else math.inf
+    notes = list(best.notes) + [f"median over {len(found)} carriers "
+                                f"({', '.join(f'{g.carrier_hz:.4g}' for g in found)} Hz): F0 "
+                                f"{', '.join(f'{x:.3g}' for x in F0s)} N, tau {', '.join(f'{x:.3g}' for x in taus)} s"]
+    return replace(best, F0=float(np.median(F0s)), tau=tau_med, notes=tuple(notes))
 
 
 def _tof_at_carrier(rec: ChainRecord, setup: ChainSetup, vel: np.ndarray, carrier_hz: float,
@@ -581,15 +623,23 @@ def _tof_at_carrier(rec: ChainRecord, setup: ChainSetup, vel: np.ndarray, carrie
     F0 = _load_from_group_velocity(setup, carrier_hz, v_g)
     st = setup.stiffness(F0)
     _, share = _mode_at_frequency(setup, F0, carrier_hz)
-    # packet energy in the incident window (before the midpoint of incident and reflected arrival)
-    E = np.empty(sel.size)
-    for q, j in enumerate(sel):
-        t_cut = arr[j] + (x_end - x[j]) / v_g
+    # packet energy in the incident window (before the midpoint of incident and reflected
+    # arrival), as the cross-energy of neighbouring used beads with the travel delay removed:
+    # E_(n,n') = int v_n(t) v_n'(t + (x_n' - x_n) / v_g) dt ~ sqrt(E_n E_n') for the packet,
+    # while uncorrelated noise averages out of it (the plain int v_n^2 dt would carry the same
+    # noise energy at every bead and flatten the decay)
+    xs, E = [], []
+    for j, jn in zip(sel[:-1], sel[1:]):
+        t_cut = arr[j] + (x_end - x[jn]) / v_g
         m = t <= t_cut
-        E[q] = np.trapezoid(filt[m, j] ** 2, t[m]) if hasattr(np, "trapezoid") else np.trapz(filt[m, j] ** 2, t[m])
-    if np.any(~(E > 0)):
-        raise IllPosedFitError("data: a selected bead carries no packet energy; no decay can be measured")
-    _, slope, _, _, _ = _robust_line(x[sel], np.log(E), min(min_beads, sel.size))
+        shifted = np.interp(t[m] + (x[jn] - x[j]) / v_g, t, filt[:, jn], right=0.0)
+        E.append(float(np.sum(filt[m, j] * shifted)) / fs)
+        xs.append(0.5 * (x[j] + x[jn]))
+    xs, E = np.array(xs), np.array(E)
+    good = E > 0
+    if good.sum() < 2:
+        raise IllPosedFitError("data: the packet energy along the chain is not measurable (neighbouring beads do not correlate)")
+    _, slope, slope_sig, _, _ = _robust_line(xs[good], np.log(E[good]), min(2, int(good.sum())))
     gamma = -slope * v_g / share if share > 0 else 0.0
     if gamma > 0:
         tau = 1.0 / gamma
@@ -598,7 +648,7 @@ def _tof_at_carrier(rec: ChainRecord, setup: ChainSetup, vel: np.ndarray, carrie
         notes.append("no measurable decay of the packet energy along the chain: tau first guess = inf")
     return FirstGuess(F0=float(F0), tau=float(tau), K_N=float(st.K_N), carrier_hz=float(carrier_hz),
                       bandwidth_hz=float(sigma_f), group_velocity=float(v_g), group_velocity_sigma=float(v_sig),
-                      decay_np_m=float(-slope), translational_share=float(share), beads=rec.beads[sel],
+                      decay_np_m=float(-slope), decay_sigma_np_m=float(slope_sig), translational_share=float(share), beads=rec.beads[sel],
                       arrival_s=arr[sel], energy=E, notes=tuple(notes))
 
 
@@ -870,7 +920,9 @@ def fit_load_and_damping(record: ChainRecord, setup: ChainSetup, drive, *, guess
         if 16 <= n1 < 0.8 * n_time_all:
             windows = [n1, n_time_all]
 
-    p = np.array([0.0, g0 * T_ref] + ([1.0] if fit_scale else []))
+    # a start exactly on the gamma = 0 bound stalls the reflective trust region: start from a
+    # damping time of 20 record lengths instead (indistinguishable from lossless at first)
+    p = np.array([0.0, max(g0 * T_ref, 0.05)] + ([1.0] if fit_scale else []))
     lower = np.array([-np.inf, 0.0] + ([-np.inf] if fit_scale else []))
     upper = np.full(p.size, np.inf)
     res = None
@@ -879,7 +931,7 @@ def fit_load_and_damping(record: ChainRecord, setup: ChainSetup, drive, *, guess
             return (model(q)[:nw] - data[:nw]).ravel() / data_rms
         p = np.clip(p, lower, upper)
         res = least_squares(resid, p, bounds=(lower, upper), method="trf", x_scale=np.array([0.05, 0.2] + ([0.05] if fit_scale else [])),
-                            diff_step=1e-6, max_nfev=max_evaluations, xtol=1e-10, ftol=1e-12, gtol=1e-12)
+                            diff_step=1e-6, max_nfev=max_evaluations, xtol=1e-8, ftol=1e-10, gtol=1e-10)
         if res.status <= 0 or not np.all(np.isfinite(res.x)):
             raise FitConvergenceError(f"least squares did not converge on the first {nw} samples ({res.message})")
         p = res.x

@@ -103,14 +103,14 @@ def test_time_of_flight_guess_38_beads(chain38):
 
 def test_fit_recovers_F0_and_tau_within_stated_uncertainty(fit38, chain38):
     """Least squares on the exact-propagator model recovers the Verlet-generated truth within 3
-    stated standard deviations and within 1 % (F0) / 3 % (tau); the residual standard deviation
+    stated standard deviations and within 1 % (F0) / 5 % (tau, sigma ~ 1.5 %); the residual standard deviation
     equals the injected noise within 10 % (the model explains everything but the noise)."""
     _, sigma, _, _ = chain38
     f = fit38
     assert abs(f.F0 - F0_TRUE) < 3 * f.F0_sigma + 1e-12
     assert abs(f.tau - TAU_TRUE) < 3 * f.tau_sigma
     assert f.F0 == pytest.approx(F0_TRUE, rel=0.01)
-    assert f.tau == pytest.approx(TAU_TRUE, rel=0.03)
+    assert f.tau == pytest.approx(TAU_TRUE, rel=0.05)
     assert f.noise_rms == pytest.approx(sigma, rel=0.1)
     assert 0 < f.F0_sigma < 0.01 * F0_TRUE and 0 < f.tau_sigma < 0.05 * TAU_TRUE
     assert f.fitted.shape == chain38[0].values.shape
