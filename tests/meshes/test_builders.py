@@ -1,0 +1,159 @@
+"""gmsh scene meshes: region measures, conformal contacts, gap grading, Kelvin ball, bad input.
+
+References are exact geometric measures (pi R^2, 4/3 pi R^3, 2 pi int r dA = body volume in
+axisym); straight-sided elements inscribed in curved surfaces lose O((h/R)^2) of area/volume,
+hence the 1-2 % tolerances.
+"""
+import numpy as np
+import pytest
+
+from meshes import Cuboid, Cylinder, MeshError, Rectangle, Sphere, build_mesh
+
+MAG = Cylinder("magnet", (0.0, -5e-3, 0.0), (0.0, 1.0, 0.0), 4e-3, 10e-3)
+BEAD = Sphere("bead", (0.0, 4e-3, 0.0), 8e-3)
+
+
+def measures(sm, weight_r=False):
+    m = sm.mesh
+    dim = m.p.shape[0]
+    out = {}
+    for k, el in sm.regions.items():
+        vol = np.abs(m.mapping().detDF(np.full((dim, 1), 1.0 / (dim + 1)), el))[:, 0] / (2 if dim == 2 else 6)
+        if weight_r:
+            rc = m.p[0, m.t[:, el]].mean(axis=0)  # exact for the linear weight r on a triangle
+            vol = 2 * np.pi * rc * vol
+        out[k] = vol.sum()
+    return out
+
+
+def test_planar_areas_and_contact():
+    sm = build_mesh([MAG, BEAD], "planar", resolution=1)
+    a = measures(sm)
+    assert a["magnet"] == pytest.approx(4e-3 * 10e-3, rel=1e-12)
+    assert a["bead"] == pytest.approx(np.pi * 4e-3**2, rel=1e-2)
+    assert sm.contacts and np.allclose(sm.contacts[0][2], 0.0, atol=1e-12)
+    assert sm.boundaries["outer"].size > 0 and not sm.kelvin
+
+
+def test_axisym_volumes_by_pappus():
+    """2 pi int r dA over each region equals the 3D body volume (Pappus)."""
+    sm = build_mesh([MAG, BEAD], "axisym", resolution=2)
+    v = measures(sm, weight_r=True)
+    assert v["magnet"] == pytest.approx(np.pi * 2e-3**2 * 10e-3, rel=1e-12)
+    assert v["bead"] == pytest.approx(4 / 3 * np.pi * 4e-3**3, rel=1e-2)
+    assert np.all(sm.mesh.p[0] >= -1e-15)
+    assert sm.boundaries["axis"].size > 0
+
+
+def _contact_is_conformal(sm, point):
+    m = sm.mesh
+    d = np.linalg.norm(m.p - np.asarray(point)[:, None], axis=0)
+    node = int(np.argmin(d))
+    assert d[node] < 1e-12, "the contact point must be a mesh node"
+    touching = {k for k, el in sm.regions.items() if np.any(m.t[:, el] == node)}
+    return touching
+
+
+def test_axisym_contact_node_shared():
+    sm = build_mesh([MAG, BEAD], "axisym", resolution=1)
+    assert {"magnet", "bead"} <= _contact_is_conformal(sm, [0.0, 0.0])
+
+
+def test_3d_touching_chain_conformal_and_volumes():
+    """Two beads touching along x, each resting on a magnet: contacts are shared mesh nodes."""
+    R = 4e-3
+    bodies = [Sphere("b0", (0, R, 0), 2 * R), Sphere("b1", (2 * R, R, 0), 2 * R),
+              Cylinder("m0", (0, -5e-3, 0), (0, 1, 0), 4e-3, 10e-3)]
+    sm = build_mesh(bodies, "3d", resolution=0.6)
+    pairs = {tuple(sorted(c[:2])) for c in sm.contacts}
+    assert pairs == {("b0", "b1"), ("b0", "m0")}
+    assert {"b0", "b1"} <= _contact_is_conformal(sm, [R, R, 0.0])
+    assert {"b0", "m0"} <= _contact_is_conformal(sm, [0.0, 0.0, 0.0])
+    v = measures(sm)
+    assert v["b0"] == pytest.approx(4 / 3 * np.pi * R**3, rel=3e-2)  # coarse: ~12 facets per great circle
+    assert v["m0"] == pytest.approx(np.pi * 2e-3**2 * 10e-3, rel=2e-2)
+
+
+def test_gap_detected_and_graded():
+    """A 50 um gap is reported and the elements at its midpoint are no larger than a few gap widths."""
+    gap = 50e-6
+    bead = Sphere("bead", (0.0, 4e-3 + gap, 0.0), 8e-3)
+    sm = build_mesh([MAG, bead], "axisym", resolution=1)
+    assert not sm.contacts and len(sm.gaps) == 1
+    assert sm.gaps[0][2] == pytest.approx(gap, rel=1e-6)
+    m = sm.mesh
+    mid = np.array([0.0, gap / 2])
+    cen = m.p[:, m.t].mean(axis=1)
+    near = np.argsort(np.linalg.norm(cen - mid[:, None], axis=0))[:5]
+    edge = max(np.linalg.norm(m.p[:, m.t[i, k]] - m.p[:, m.t[j, k]]) for k in near for i in range(3) for j in range(i))
+    assert edge < 4 * max(gap, sm.sizes["h_contact"])
+
+
+@pytest.mark.parametrize("model", ["planar", "axisym", "3d"])
+def test_kelvin_ball_closes_the_mesh(model):
+    """With the Kelvin ball the mesh has no outer boundary: every outer-surface facet is shared."""
+    sm = build_mesh([MAG], model, resolution=0.5, kelvin=True)
+    assert sm.kelvin and sm.boundaries["outer"].size == 0
+    bf = sm.mesh.boundary_facets()
+    if model == "axisym":
+        assert np.setdiff1d(bf, sm.boundaries["axis"]).size == 0
+    else:
+        assert bf.size == 0
+    c = sm.mesh.p[:, sm.kelvin_center_node]
+    assert np.allclose(c, sm.center, atol=1e-12)
+    assert sm.physical_elements.size == sm.mesh.t.shape[1] - sm.regions["kelvin"].size
+
+
+def test_meshio_export_physical_part(tmp_path):
+    sm = build_mesh([MAG, BEAD], "axisym", resolution=1, kelvin=True)
+    m = sm.to_meshio()
+    assert m.cells[0].data.shape[0] == sm.physical_elements.size
+    m.write(tmp_path / "scene.vtu")
+    assert (tmp_path / "scene.vtu").stat().st_size > 0
+
+
+def test_overlap_rejected_naming_bodies():
+    bead = Sphere("bead", (0.0, 3e-3, 0.0), 8e-3)  # sinks 1 mm into the magnet
+    for model in ("axisym", "planar"):
+        with pytest.raises(ValueError, match="overlap") as ei:
+            build_mesh([MAG, bead], model)
+        assert "magnet" in str(ei.value) and "bead" in str(ei.value)
+
+
+def test_model_shape_checks():
+    with pytest.raises(ValueError, match="axis"):
+        build_mesh([MAG, Sphere("bead", (1e-3, 4e-3, 0.0), 8e-3)], "axisym")
+    with pytest.raises(ValueError, match="not axisymmetric"):
+        build_mesh([Cuboid("c", (0, 0, 0), (1e-3, 1e-3, 1e-3))], "axisym")
+    with pytest.raises(ValueError, match="planar only"):
+        build_mesh([Rectangle("r", (0, 0), (1e-3, 1e-3))], "3d")
+    with pytest.raises(ValueError, match="model"):
+        build_mesh([MAG], "2d")
+    with pytest.raises(ValueError, match="unique"):
+        build_mesh([MAG, MAG], "axisym")
+    with pytest.raises(ValueError, match="outer_radius"):
+        build_mesh([MAG], "axisym", outer_radius=1e-3)
+    with pytest.raises(ValueError, match="resolution"):
+        build_mesh([MAG], "axisym", resolution=0)
+    assert issubclass(MeshError, ValueError)
+
+
+@pytest.mark.parametrize("kw", [dict(diameter=0.0), dict(height=-1e-3), dict(diameter=float("nan"))])
+def test_bad_sizes_rejected(kw):
+    args = dict(name="m", center=(0, 0, 0), axis=(0, 1, 0), diameter=4e-3, height=10e-3)
+    args.update(kw)
+    with pytest.raises(ValueError, match="m"):
+        Cylinder(**args)
+
+
+def test_bad_geometry_values():
+    with pytest.raises(ValueError, match="zero vector"):
+        Cylinder("m", (0, 0, 0), (0, 0, 0), 4e-3, 10e-3)
+    with pytest.raises(ValueError, match="size_y"):
+        Cuboid("c", (0, 0, 0), (1e-3, 0.0, 1e-3))
+    with pytest.raises(ValueError, match="reserved"):
+        Sphere("air", (0, 0, 0), 1e-3)
+    with pytest.raises(ValueError, match="3"):
+        Sphere("s", (0, 0), 1e-3)
+    c = Cylinder("m", (0, 0, 0), (0, 2, 0), 4e-3, 10e-3)
+    assert c.axis == (0.0, 1.0, 0.0)
