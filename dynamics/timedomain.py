@@ -996,7 +996,10 @@ def _run_dop853(system: System, q, v, dt, nsteps, record_every, rec_idx, drive, 
     qs = max(amp, float(np.max(np.abs(q))) if q.size else 0.0, 1e-15)
     vs = max(qs * max(2 * math.pi * f_max, w, 1.0), float(np.max(np.abs(v))) if v.size else 0.0)
     atol = rtol * np.concatenate([np.full(n, qs), np.full(n, vs)])
-    max_step = 1.0 / (8.0 * f_max) if f_max > 0 else np.inf
+    # a drive that starts later could be stepped over by the adaptive solver: bound the step then;
+    # a drive active from t = 0 is seen from the first step, and the error control does the rest
+    delayed = drive is not None and getattr(drive, "start", 0.0) > 0
+    max_step = 1.0 / (8.0 * f_max) if (f_max > 0 and delayed) else np.inf
     t0 = _time.perf_counter()
     sol = solve_ivp(rhs, (0.0, T), z0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
     seconds = _time.perf_counter() - t0
