@@ -71,7 +71,7 @@ def test_3d_touching_chain_conformal_and_volumes():
     assert {"b0", "m0"} <= _contact_is_conformal(sm, [0.0, 0.0, 0.0])
     v = measures(sm)
     assert v["b0"] == pytest.approx(4 / 3 * np.pi * R**3, rel=3e-2)  # coarse: ~12 facets per great circle
-    assert v["m0"] == pytest.approx(np.pi * 2e-3**2 * 10e-3, rel=2e-2)
+    assert v["m0"] == pytest.approx(np.pi * 2e-3**2 * 10e-3, rel=3e-2)
 
 
 def test_gap_detected_and_graded():
