@@ -183,3 +183,39 @@ def test_ensemble_is_reproducible_and_zero_spread_equals_one_run(tmp_path):
     dm = dispersion_map(ds, variable="velocity", dof="ux", f_max_hz=8e3, time_padding=2.0)
     fp, kp = dm.peak()
     assert s0["peak_hz"] == pytest.approx(fp) and s0["peak_k_rad_m"] == pytest.approx(kp)
+
+
+def test_every_analysis_of_the_stage_on_a_sagittal_run(tmp_path):
+    """All five analyses plus a per-dof list on a short linear TR run (38 beads, sagittal DOFs):
+    files are written, the envelope speed at 7 kHz is within 3 % of the TR branch (thesis 3.5), and
+    the rotation share at the carrier is within 3 points of the branch polarisation."""
+    import xarray as xr  # noqa: F401
+
+    from dynamics import drives as dr
+    from dynamics import timedomain as td
+    from dynamics.structures import hertz_chain
+    from pipelines.analysis_stage import context_from_dataset, run_analysis
+
+    R = 15.875e-3 / 2
+    net = hertz_chain(38, R, 200e9, 0.3, 7650.0, 1.2)
+    res = td.simulate(net, dr.GaussianBurst(7000.0, 12.0, 1e-9, 0.5e-3), duration=8e-3, model="linear",
+                      drive_direction="y", dofs="sagittal", damping_tau=1e-3, record_every=4)
+    ds = res.dataset
+    ds.attrs["layout"] = str({"material": "440C", "E": 200e9, "nu": 0.3, "rho": 7650.0, "radius": R})
+    section = {"variable": "velocity", "dof": ["uy", "phiz"], "F0": "1.2 N",
+               "dispersion_map": {"f_max": "12 kHz"},
+               "group_velocity": {"carriers": ["7 kHz"], "bandwidth": "5 %", "beads": [2, 30]},
+               "spectrum": {"beads": [37], "spectrogram": "0.5 ms"},
+               "complex_k": {"frequencies": ["6.5 kHz", "7 kHz", "7.5 kHz"], "beads": [3, 34]},
+               "harmonics": {"window": ["3 ms", "4 ms"]}}
+    s = run_analysis(ds, section, tmp_path, context=context_from_dataset(ds))
+    a = s["analysis"]
+    v = s["group_velocity_m_s"]["7000"]
+    ref = a["per_dof"]["uy"]["group_velocity"]["analytic_m_s"][0]
+    assert abs(v / ref - 1) < 0.03
+    pol = a["polarisation_at_carrier"]
+    assert abs(pol["measured_fraction"]["phiz"] - pol["analytic_fraction"]["phiz"]) < 0.03
+    for name in ("dispersion_map_uy.png", "dispersion_map_phiz.png", "group_velocity_uy.png", "complex_k_uy.csv",
+                 "spectrogram_bead37_phiz.png", "harmonics_uy.csv", "space_time_phiz.png"):
+        assert (tmp_path / name).stat().st_size > 100, name
+    assert isinstance(s["h2_minima_sites"], list)
