@@ -90,13 +90,13 @@ def test_coupled_chain_group_velocity_inversion_round_trip():
 # --- first guess and full fit on the 38-bead chain -----------------------------------------
 def test_time_of_flight_guess_38_beads(chain38):
     """First guess: envelope speed at the carrier within 3 % of the monatomic v_g(f_carrier) and
-    F0 within 30 %, tau within 50 % (F0 ~ v_g^6 amplifies the time-of-flight error; the guess only
+    F0 within 15 %, tau within 50 % (F0 ~ v_g^6 amplifies the time-of-flight error; the guess only
     has to fall in the basin of the least-squares refinement)."""
     rec, _, _, setup = chain38
     g = ft.time_of_flight_guess(rec, setup)
     v_true, _ = ft._mode_at_frequency(setup, F0_TRUE, g.carrier_hz)
     assert g.group_velocity == pytest.approx(v_true, rel=0.03)
-    assert g.F0 == pytest.approx(F0_TRUE, rel=0.3)
+    assert g.F0 == pytest.approx(F0_TRUE, rel=0.15)
     assert g.tau == pytest.approx(TAU_TRUE, rel=0.5)
     assert g.beads.size >= 5
 
@@ -140,6 +140,33 @@ def test_fit_with_first_bead_imposed(chain38):
     f = ft.fit_load_and_damping(sub, setup, "first-bead")
     assert f.F0 == pytest.approx(F0_TRUE, rel=0.02)
     assert f.tau == pytest.approx(TAU_TRUE, rel=0.1)
+
+
+def test_fit_lossless_chain_gives_zero_damping_rate():
+    """Lossless data (no on-site damping, 20 beads, 1 % noise): the fitted rate gamma = 1/tau is
+    compatible with 0 (within 3 gamma_sigma) and F0 is still recovered within 1 %."""
+    drive = dr.Haversine(20e3, 1e-9)
+    rec, _ = _record(20, R, 1.2, None, drive, 3e-3, 0.01, seed=5)
+    f = ft.fit_load_and_damping(rec, ft.ChainSetup(20, R, E, NU, RHO), drive)
+    assert f.gamma < 3 * f.gamma_sigma
+    assert f.F0 == pytest.approx(1.2, rel=0.01)
+
+
+def test_fit_coupled_chain_sagittal_model():
+    """Coupled chain (12 beads on NdFeB magnets, F = 10 N, Mindlin K~_S): the drive along x moves
+    (u_x, u_y, phi_z), so data and fit run the sagittal 3-DOF model; starting 30 % off (the
+    time-of-flight guess is not used: two branches overlap at the carrier), F0 = 3 N and
+    tau = 2 ms come back within 3 sigma and 1 % / 3 %."""
+    setup = ft.ChainSetup(12, R, E, NU, RHO, F=10.0, E_substrate=E2, nu_substrate=NU2)
+    drive = dr.GaussianBurst(6000.0, 5, 1e-9)
+    res = td.simulate(setup.network(3.0), drive, duration=2e-3, damping_tau=2e-3, dt=0.5e-6, record_every=40)
+    assert res.summary["dofs"] == "sagittal"
+    rec = ft.ChainRecord.from_dataset(res.dataset, component="ux")
+    rng = np.random.default_rng(2)
+    rec = replace(rec, values=rec.values + 0.01 * np.abs(rec.values).max() * rng.standard_normal(rec.values.shape))
+    f = ft.fit_load_and_damping(rec, setup, drive, F0_guess=2.1, tau_guess=2.6e-3)
+    assert abs(f.F0 - 3.0) < 3 * f.F0_sigma and f.F0 == pytest.approx(3.0, rel=0.01)
+    assert abs(f.tau - 2e-3) < 3 * f.tau_sigma and f.tau == pytest.approx(2e-3, rel=0.03)
 
 
 # --- ill-posed input -----------------------------------------------------------------------
