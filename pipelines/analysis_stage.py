@@ -413,22 +413,41 @@ def _default_dof(ds, ctx):
     return dofs[0]
 
 
+def context_from_summary(ctx: AnalysisContext, summary: Mapping[str, Any] | None) -> AnalysisContext:
+    """Complete ``ctx`` from the time-domain run summary (``run_simulation``'s second value)."""
+    if not summary:
+        return ctx
+    if ctx.drive is None and isinstance(summary.get("drive"), Mapping):
+        ctx.drive = dict(summary["drive"])
+    lay = summary.get("layout")
+    if isinstance(lay, Mapping) and ctx.elastic is None and all(k in lay for k in ("E", "nu", "rho")):
+        ctx.elastic = {"name": lay.get("material", "?"), "E": float(lay["E"]), "nu": float(lay["nu"]),
+                       "rho": float(lay["rho"])}
+        if ctx.radius_m is None and "radius" in lay:
+            ctx.radius_m = float(lay["radius"])
+            ctx.spacing_m = ctx.spacing_m or 2 * ctx.radius_m
+    return ctx
+
+
 def run_analysis(data, section: Mapping[str, Any], out_dir, *, context: AnalysisContext | None = None,
-                 plots: bool = True) -> dict:
+                 plots: bool = True, summary: Mapping[str, Any] | None = None) -> dict:
     """Run the analyses requested in ``section`` and write their files into ``out_dir``.
 
     ``analysis.dof`` may be a list (e.g. ``["uy", "phiz"]``: the transverse motion the vibrometer
     sees and the rotation it cannot): each component is analysed with file names suffixed
     ``_<dof>``; the top-level summary keys come from the first one, and
     ``analysis.polarisation_at_carrier`` compares the components' surface amplitudes (u, R phi)
-    at the drive frequency with the analytic polarisation of the branch.
+    at the drive frequency with the analytic polarisation of the branch. ``summary`` (the run
+    summary of :func:`pipelines.simulate_scene.run_simulation`) completes what the dataset's
+    attributes say about the drive and the bead material.
     """
+    ctx = context if context is not None else context_from_dataset(data)
+    ctx = context_from_summary(ctx, summary)
     dof = section.get("dof") if isinstance(section, Mapping) else None
     if not isinstance(dof, list):
-        return _run_analysis_one(data, section, out_dir, context=context, plots=plots, tag="")
+        return _run_analysis_one(data, section, out_dir, context=ctx, plots=plots, tag="")
     if not dof or not all(isinstance(d, str) for d in dof):
         raise ValueError(f"analysis.dof = {dof!r}: expected a component name or a list of names")
-    ctx = context if context is not None else context_from_dataset(data)
     per = {}
     for d in dof:
         per[d] = _run_analysis_one(data, dict(section, dof=d), out_dir, context=ctx, plots=plots, tag=f"_{d}")

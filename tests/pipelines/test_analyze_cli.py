@@ -219,3 +219,19 @@ def test_every_analysis_of_the_stage_on_a_sagittal_run(tmp_path):
                  "spectrogram_bead37_phiz.png", "harmonics_uy.csv", "space_time_phiz.png"):
         assert (tmp_path / name).stat().st_size > 100, name
     assert isinstance(s["h2_minima_sites"], list)
+
+
+def test_run_summary_supplies_the_drive(tmp_path):
+    """The stage runner passes the simulation summary: its drive frequency reaches the analyses."""
+    from pipelines.analysis_stage import run_analysis
+
+    fs = 40e3
+    t = np.arange(4000)[:, None] / fs
+    u = np.cos(2 * np.pi * 3000 * t - 0.5 * np.arange(12)[None, :]) + 0.1 * np.cos(2 * np.pi * 6000 * t)
+    from dynamics.analysis import as_space_time
+
+    fld = as_space_time(u, sampling_rate_hz=fs, spacing_m=A)
+    s = run_analysis(fld, {"spectrum": True}, tmp_path, plots=False,
+                     summary={"drive": {"kind": "ramped-sine", "frequency": 3000.0, "ramp": 0.0, "start": 0.0}})
+    amps = s["analysis"]["spectrum"]["11"]["harmonics_amplitude"]
+    assert amps["h1"] == pytest.approx(1.0, rel=0.02) and amps["h2"] == pytest.approx(0.1, rel=0.02)
