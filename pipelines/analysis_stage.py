@@ -588,6 +588,17 @@ def _run_analysis_one(data, section: Mapping[str, Any], out_dir, *, context: Ana
                                                  + (f" ({plane} branches)" if br else ""))
                 wplots.save_figure(fig, out / f"dispersion_map{tag}.png")
                 entry["png"] = f"dispersion_map{tag}.png"
+            if ka_fn is not None:
+                # measured branch |k(f)| (strongest half-plane) against the analytic branch of this component
+                fb, kb, _ = dmap.ridge(direction="both", rel_threshold=0.1)
+                ka = np.array([ka_fn(x) for x in fb]) / fld.spacing_m
+                ok = np.isfinite(ka)
+                if ok.any():
+                    dev = np.abs(np.abs(kb[ok]) - ka[ok]) / dmap.wavenumber_resolution_rad_m
+                    entry["ridge_vs_analytic"] = {"f_range_hz": [float(fb[ok].min()), float(fb[ok].max())],
+                                                  "points": int(ok.sum()),
+                                                  "median_dk_over_resolution": float(np.median(dev)),
+                                                  "max_dk_over_resolution": float(np.max(dev))}
             f_r, k_r, a_r = dmap.ridge(direction="forward", rel_threshold=0.1)
             _write_csv(out / f"dispersion_ridge{tag}.csv", ["f_hz", "k_rad_m", "amplitude"], [f_r, k_r, a_r])
             entry["ridge_csv"] = f"dispersion_ridge{tag}.csv"

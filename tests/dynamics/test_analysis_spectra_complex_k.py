@@ -135,3 +135,33 @@ def test_complex_k_agrees_with_dispersion_stage_in_gap():
         # log branch: pi and -pi are the same wave
         d = np.abs(np.exp(-1j * kap * A_LATTICE) - np.exp(-1j * ours[i] * A_LATTICE))
         assert d.min() < 1e-6
+
+
+def test_complex_k_of_6dof_chain_response_matches_bloch_complex_bands():
+    """Second method against the dispersion stage, transverse-rotational plane: the steady response of
+    a finite 60-bead 6-DOF free chain (direct solve of (K - w^2 M) U = F, lattice assembly, u_y force
+    on bead 0, 1e-6 relative damping) gives, by matrix pencil on u_y of beads 1-24, the same
+    z = exp(-i kappa a) as the Bloch polynomial eigenproblem (complex_band_structure) to 1e-3:
+    in the TR lower gap (5 kHz, kappa a = pi - 0.89 i), the TR band (7 kHz) and above it (11 kHz)."""
+    from dynamics.dispersion import complex_band_structure
+    from dynamics.lattice import mass_vector, stiffness_matrix
+    from dynamics.structures import ChainStiffness, ball_mass_inertia, hertz_chain, periodic_chain_cell
+
+    R, F0 = A_LATTICE / 2, 1.2
+    net = hertz_chain(60, R, 200e9, 0.3, 7650.0, F0)
+    K = stiffness_matrix(net).toarray()
+    M = np.diag(mass_vector(net))
+    m, I = ball_mass_inertia(R, 7650.0)
+    cell = periodic_chain_cell(R, m, I, ChainStiffness.from_loads(F0, R, 200e9, 0.3))
+    for f in (5000.0, 7000.0, 11000.0):
+        w = 2 * np.pi * f
+        F = np.zeros(K.shape[0])
+        F[1] = 1.0
+        U = np.linalg.solve(K - w ** 2 * M + 1e-6j * w * M, F)
+        z, c = matrix_pencil_poles(U[1::6][1:25], 2)
+        z_main = z[np.argmax(np.abs(c))]
+        lam = np.exp(1j * complex_band_structure(cell, [f], "sagittal")[0] * A_LATTICE)
+        lam = lam[np.isfinite(lam)]
+        # a propagating wave appears as the pair lambda, 1/lambda (standing pattern): accept either
+        cand = np.concatenate([lam, 1 / lam[np.abs(lam) > 0.999]])
+        assert np.min(np.abs(cand - z_main)) < 1e-3, (f, z_main, cand)
