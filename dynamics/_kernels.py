@@ -403,34 +403,41 @@ def _chain_forces(q, v, u, a, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_
 
 
 @njit(cache=True)
-def _chain_step_forces(q, v, u, a, minv, mass, gamma, inv_den, kind, cA, cd0, cF0, ck2, ck3, ck4,
-                       k_left, b_val, hdt):
-    """Contact forces, accelerations and the closing Verlet half-kick of the chain in one pass.
+def _chain_step(q, v, a, u, dt, hdt, minv, gm, gamma, inv_den, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val):
+    """One velocity-Verlet step of the chain in a single pass over memory.
 
-    Divisions are replaced by the precomputed ``mass`` = 1/minv and ``inv_den`` =
-    1/(1 + gamma dt/2) (the loop is compute-bound for chains that fit in cache); the actuator
-    spring of DOF 0 enters as the force of a contact on its left.
-    Returns the dissipated power sum m gamma v^2 after the kick.
+    Bead r + 1 drifts (opening half-kick, q update) just before contact r needs it; then the
+    force of contact r, the acceleration of bead r and its closing half-kick follow. Divisions
+    are precomputed (``inv_den`` = 1/(1 + gamma dt/2), ``gm`` = gamma m); the actuator spring of
+    DOF 0 enters as the force of a contact on its left. Returns the dissipated power after the
+    step, sum m gamma v^2.
     """
     n = q.shape[0]
-    # the driver bead's actuator spring enters as the "left contact force" of DOF 0
+    v0 = v[0] + hdt * (a[0] - gamma[0] * v[0])
+    v[0] = v0
+    q[0] += dt * v0
     Fl = b_val * u - k_left * q[0]
     pd = 0.0
     for r in range(n):
         k = kind[r]
         Fr = 0.0
-        if k >= 0:
-            xi = q[r] - q[r + 1] if r < n - 1 else q[r]
-            if k == NL_HERTZ:
-                d = cd0[r] + xi
-                Fr = cA[r] * d * math.sqrt(d) - cF0[r] if d > 0.0 else -cF0[r]
-            else:
-                Fr = xi * (ck2[r] + xi * (ck3[r] + xi * ck4[r]))
+        if r < n - 1:
+            vn = v[r + 1] + hdt * (a[r + 1] - gamma[r + 1] * v[r + 1])
+            v[r + 1] = vn
+            q[r + 1] += dt * vn
+            xi = q[r] - q[r + 1]
+        else:
+            xi = q[r]
+        if k == NL_HERTZ:
+            d = cd0[r] + xi
+            Fr = cA[r] * d * math.sqrt(d) - cF0[r] if d > 0.0 else -cF0[r]
+        elif k >= 0:
+            Fr = xi * (ck2[r] + xi * (ck3[r] + xi * ck4[r]))
         ar = (Fl - Fr) * minv[r]
         a[r] = ar
         vr = (v[r] + hdt * ar) * inv_den[r]
         v[r] = vr
-        pd += gamma[r] * mass[r] * vr * vr
+        pd += gm[r] * vr * vr
         Fl = Fr
     return pd
 
@@ -444,13 +451,12 @@ def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v
     Contact c < n - 1 joins DOF c and c + 1 (compression q_c - q_(c+1)); contact n - 1 is the
     far wall (compression q_(n-1)), absent when ``kind[n-1] < 0`` (free end). DOF 0 is tied to
     the actuator by the linear spring ``k_left`` (b = ``b_val``). Same method, records and checks
-    as :func:`verlet`, with forces and the closing half-kick fused into one pass per step so the
-    chain runs at memory speed.
+    as :func:`verlet`, with the whole step fused into one pass over memory (:func:`_chain_step`).
     """
     n = q.shape[0]
     a = np.empty(n)
     hdt = 0.5 * dt
-    mass = 1.0 / minv
+    gm = gamma / minv
     inv_den = 1.0 / (1.0 + hdt * gamma)
     u = drive_value(dcode, dpar, dtt, dtu, t0)
     _chain_forces(q, v, u, a, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, hdt, False)
@@ -467,13 +473,10 @@ def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v
     for r in range(n):
         pd += gamma[r] * v[r] * v[r] / minv[r]
     for step in range(1, nsteps + 1):
-        for r in range(n):
-            v[r] += hdt * (a[r] - gamma[r] * v[r])
-            q[r] += dt * v[r]
         t = t0 + step * dt
         u = drive_value(dcode, dpar, dtt, dtu, t)
-        pd1 = _chain_step_forces(q, v, u, a, minv, mass, gamma, inv_den, kind, cA, cd0, cF0, ck2, ck3, ck4,
-                                 k_left, b_val, hdt)
+        pd1 = _chain_step(q, v, a, u, dt, hdt, minv, gm, gamma, inv_den, kind, cA, cd0, cF0, ck2, ck3, ck4,
+                          k_left, b_val)
         pin1 = u * b_val * v[0]
         W += hdt * (pin + pin1)
         D += hdt * (pd + pd1)
