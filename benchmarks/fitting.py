@@ -121,11 +121,19 @@ def main():
     print(json.dumps(summary, indent=1), flush=True)
     # 2. accuracy versus noise
     sweep = []
-    for level in (0.002, 0.01, 0.02, 0.05, 0.1):
+    for level in (0.002, 0.01, 0.02, 0.05, 0.1, 0.2):
         rec = noisy(rec0, level, 7)
-        f = ft.fit_load_and_damping(rec, setup, drive)
+        try:
+            g = ft.time_of_flight_guess(rec, setup)
+            guess_ok, kw = True, {"guess": g}
+        except ft.IllPosedFitError as exc:  # too noisy for the time of flight: start 30 % off
+            guess_ok, kw = False, {"F0_guess": 1.3 * F0_TRUE, "tau_guess": 0.7 * TAU_TRUE}
+            print("  time-of-flight guess failed:", exc)
+        f = ft.fit_load_and_damping(rec, setup, drive, **kw)
         sweep.append({"noise": level, "F0_error": abs(f.F0 / F0_TRUE - 1), "F0_rel_sigma": f.F0_sigma / f.F0,
-                      "tau_error": abs(f.tau / TAU_TRUE - 1), "tau_rel_sigma": f.tau_sigma / f.tau})
+                      "tau_error": abs(f.tau / TAU_TRUE - 1), "tau_rel_sigma": f.tau_sigma / f.tau,
+                      "guess_ok": guess_ok, "guess_F0": g.F0 if guess_ok else None,
+                      "guess_tau": g.tau if guess_ok else None})
         print("noise", sweep[-1], flush=True)
     # 3. cost versus Nelder-Mead on the Verlet model (same record, same first guess)
     rec = noisy(rec0, 0.02, 100)

@@ -525,7 +525,12 @@ def time_of_flight_guess(record: ChainRecord, setup: ChainSetup, *, carrier_hz: 
     w = np.hanning(rec.n_time)[:, None]
     spec = np.fft.rfft(vel * w, axis=0)
     f = np.fft.rfftfreq(rec.n_time, 1.0 / fs)
-    cross = np.abs(np.sum(spec[:, :-1] * np.conj(spec[:, 1:]), axis=1))
+    # sums over the pairs and over +-2 frequency bins (the wave's pair phase exp(-i k a) varies
+    # slowly with f, the noise's is random)
+    box = np.ones(5)
+    csum = np.sum(spec[:, :-1] * np.conj(spec[:, 1:]), axis=1)
+    cross = np.abs(np.convolve(csum, box, mode="same"))
+    norm = np.convolve(np.sum(np.abs(spec[:, :-1]) * np.abs(spec[:, 1:]), axis=1), box, mode="same")
     cross[0] = 0.0
     if not np.any(cross > 0):
         raise IllPosedFitError("data: the record is constant in time; there is no wave to time")
@@ -534,13 +539,17 @@ def time_of_flight_guess(record: ChainRecord, setup: ChainSetup, *, carrier_hz: 
     # and its envelope no longer travels at v_g(carrier))
     # noise has a random phase from pair to pair: its normalised cross-power (coherence across
     # the chain) is ~ 1/sqrt(pairs), a travelling wave's is ~ 1
-    coher = cross / np.maximum(np.sum(np.abs(spec[:, :-1]) * np.abs(spec[:, 1:]), axis=1), np.finfo(float).tiny)
+    coher = cross / np.maximum(norm, np.finfo(float).tiny)
     # the contiguous band around the cross-power peak (isolated noise bins elsewhere may pass)
-    ok = (cross >= 0.05 * cross.max()) & (coher >= 0.3)
-    i_pk = int(np.argmax(cross))
-    if not ok[i_pk] or coher[i_pk] < 0.5:
-        raise IllPosedFitError("data: no detectable arrival: no frequency band where neighbouring beads move coherently "
-                               f"(coherence {coher[i_pk]:.2f} at the cross-power peak {f[i_pk]:.4g} Hz; the record looks like noise)")
+    coherent = coher >= 0.5
+    if not np.any(coherent[1:]):
+        raise IllPosedFitError("data: no detectable arrival: no frequency where neighbouring beads move coherently "
+                               f"(largest coherence {coher[1:].max():.2f} < 0.5; the record looks like noise)")
+    # weighting by coherence^2 suppresses noise bins (coherence ~ 1/sqrt(pairs)) that can carry
+    # more cross-power than the wave once the noise is differentiated into velocity
+    wcross = cross * coher**2
+    i_pk = int(np.argmax(np.where(coherent, wcross, 0.0)))
+    ok = (wcross >= 0.05 * wcross[i_pk]) & (coher >= 0.3)
     lo_i = hi_i = i_pk
     while lo_i > 1 and ok[lo_i - 1]:
         lo_i -= 1
