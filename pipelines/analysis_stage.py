@@ -26,6 +26,8 @@ Scene syntax
     space_window = "hann"
     time_padding = 2
     space_padding = 8
+    frequency_resolution = "50 Hz"      # needed resolutions: too short a record / chain is an error
+    wavenumber_resolution = "0.05 pi/a"
 
     [analysis.group_velocity]   # or group_velocity = true (carrier of the drive)
     carriers = ["3 kHz", "5 kHz"]
@@ -43,6 +45,7 @@ Scene syntax
     [analysis.spectrum]         # or spectrum = true (last bead)
     beads = [37]
     spectrogram = "1 ms"        # segment length of a spectrogram (optional)
+    resolution = "20 Hz"        # needed frequency resolution (optional)
     window = ["0 ms", "40 ms"]
 
     [analysis.complex_k]        # or complex_k = true
@@ -70,10 +73,11 @@ from .scene_io import check_keys
 
 ANALYSIS_KEYS = ("variable", "dof", "beads", "material", "F0", "spacing", "source_bead", "far_end_bead", "plane",
                  "component", "dispersion_map", "group_velocity", "harmonics", "spectrum", "complex_k")
-MAP_KEYS = ("f_max", "time_window", "space_window", "time_padding", "space_padding", "db_range")
+MAP_KEYS = ("f_max", "time_window", "space_window", "time_padding", "space_padding", "db_range",
+            "frequency_resolution", "wavenumber_resolution")
 GV_KEYS = ("carriers", "bandwidth", "beads")
 HARM_KEYS = ("frequency", "n_harmonics", "n_periods", "ramp", "window", "cutoff", "onset", "beads")
-SPEC_KEYS = ("beads", "spectrogram", "window", "f_max")
+SPEC_KEYS = ("beads", "spectrogram", "window", "f_max", "resolution")
 CK_KEYS = ("frequencies", "n_waves", "beads")
 
 _PLANE_OF = {"ux": ("sagittal", "ux"), "uy": ("sagittal", "uy"), "phiz": ("sagittal", "phiz"),
@@ -238,6 +242,20 @@ def parse_analysis_section(section: Mapping[str, Any]) -> dict:
     m = _sub(section, "dispersion_map", MAP_KEYS)
     if m is not None:
         m["f_max"] = parse_quantity(m["f_max"], "frequency", key="analysis.dispersion_map.f_max") if "f_max" in m else None
+        m["frequency_resolution"] = (parse_quantity(m["frequency_resolution"], "frequency",
+                                                    key="analysis.dispersion_map.frequency_resolution")
+                                     if "frequency_resolution" in m else None)
+        if "wavenumber_resolution" in m:
+            wr = m["wavenumber_resolution"]
+            if isinstance(wr, str) and wr.strip().endswith("pi/a"):
+                m["wavenumber_resolution"] = ("pi/a", float(wr.strip()[:-4].strip() or 1.0))
+            elif isinstance(wr, (int, float)) and not isinstance(wr, bool) and wr > 0:
+                m["wavenumber_resolution"] = ("rad/m", float(wr))
+            else:
+                raise ValueError(f"analysis.dispersion_map.wavenumber_resolution = {wr!r}: a number (rad/m) "
+                                 "or a fraction of the zone such as '0.05 pi/a'")
+        else:
+            m["wavenumber_resolution"] = None
         for k in ("time_window", "space_window"):
             w = m.get(k, "hann")
             m[k] = None if w in ("none", None) else w
@@ -286,6 +304,8 @@ def parse_analysis_section(section: Mapping[str, Any]) -> dict:
                             if "spectrogram" in s else None)
         s["window"] = _window_pair(s["window"], "analysis.spectrum.window") if "window" in s else None
         s["f_max"] = parse_quantity(s["f_max"], "frequency", key="analysis.spectrum.f_max") if "f_max" in s else None
+        s["resolution"] = (parse_quantity(s["resolution"], "frequency", key="analysis.spectrum.resolution")
+                           if "resolution" in s else None)
     out["spectrum"] = s
 
     c = _sub(section, "complex_k", CK_KEYS)
@@ -573,9 +593,13 @@ def _run_analysis_one(data, section: Mapping[str, Any], out_dir, *, context: Ana
             details["space_time_png"] = f"space_time{tag}.png"
         if opts["dispersion_map"] is not None:
             m = opts["dispersion_map"]
+            wr = m.get("wavenumber_resolution")
+            if wr is not None:
+                wr = wr[1] * np.pi / fld.spacing_m if wr[0] == "pi/a" else wr[1]
             dmap = wa.dispersion_map(fld, time_window=m["time_window"], space_window=m["space_window"],
                                      time_padding=m["time_padding"], space_padding=m["space_padding"],
-                                     f_max_hz=m["f_max"])
+                                     f_max_hz=m["f_max"], frequency_resolution_hz=m.get("frequency_resolution"),
+                                     wavenumber_resolution_rad_m=wr)
             fp, kp = dmap.peak()
             entry = {"peak_hz": fp, "peak_k_rad_m": kp, "frequency_resolution_hz": dmap.frequency_resolution_hz,
                      "wavenumber_resolution_rad_m": dmap.wavenumber_resolution_rad_m}
@@ -699,7 +723,7 @@ def _run_analysis_one(data, section: Mapping[str, Any], out_dir, *, context: Ana
             entry = {}
             for b in beads:
                 tw = s["window"] or (None, None)
-                sp = wa.amplitude_spectrum(fld, b, t_start_s=tw[0], t_end_s=tw[1])
+                sp = wa.amplitude_spectrum(fld, b, t_start_s=tw[0], t_end_s=tw[1], resolution_hz=s["resolution"])
                 j = int(np.argmax(sp.amplitude))
                 e = {"peak_hz": float(sp.frequency_hz[j]), "peak_amplitude": float(sp.amplitude[j]),
                      "csv": f"spectrum_bead{b}{tag}.csv"}

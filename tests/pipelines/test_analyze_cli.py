@@ -235,3 +235,18 @@ def test_run_summary_supplies_the_drive(tmp_path):
                      summary={"drive": {"kind": "ramped-sine", "frequency": 3000.0, "ramp": 0.0, "start": 0.0}})
     amps = s["analysis"]["spectrum"]["11"]["harmonics_amplitude"]
     assert amps["h1"] == pytest.approx(1.0, rel=0.02) and amps["h2"] == pytest.approx(0.1, rel=0.02)
+
+
+def test_requested_resolution_beyond_the_data_is_an_error(tmp_path, capsys):
+    """38 beads resolve 2 pi/(38 a) = 0.053 pi/a: asking 0.02 pi/a names the 100 beads it would take."""
+    write_csv(tmp_path / "m.csv", np.random.default_rng(1).normal(size=(2000, 38)), 50e3)
+    scene = tmp_path / "a.toml"
+    scene.write_text('[analysis]\nspacing = "15.875 mm"\n[analysis.dispersion_map]\n'
+                     'wavenumber_resolution = "0.02 pi/a"\n')
+    assert main(["analyze", str(tmp_path / "m.csv"), "--out", str(tmp_path / "o"), "--scene", str(scene),
+                 "--no-plots"]) == 2
+    assert "needs at least 100 beads" in capsys.readouterr().err
+    scene.write_text('[analysis]\nspacing = "15.875 mm"\n[analysis.spectrum]\nresolution = "5 Hz"\n')
+    assert main(["analyze", str(tmp_path / "m.csv"), "--out", str(tmp_path / "o"), "--scene", str(scene),
+                 "--no-plots"]) == 2
+    assert "needs a record of 0.2 s" in capsys.readouterr().err
