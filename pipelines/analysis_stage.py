@@ -142,6 +142,9 @@ def context_from_dataset(ds) -> AnalysisContext:
     drv = params.get("driver")
     if isinstance(drv, dict) and "bead" in drv:
         ctx.source_bead = int(drv["bead"])
+    if isinstance(params.get("n_beads"), int) and params["n_beads"] > 0:
+        # the reflecting end is the chain's last bead even when only some beads were recorded
+        ctx.far_end_bead = int(params["n_beads"]) - 1
     if params.get("contact_load"):
         ctx.contact_loads_N = np.asarray(params["contact_load"], dtype=float)
     if params.get("contact_k_n"):
