@@ -365,3 +365,39 @@ def test_second_harmonic_beating_nodes_weakly_nonlinear_chain():
         a, b = A2[i - 1], A2[i + 1]
         node = i - 1 + 2 * a / (a + b)
         assert node == pytest.approx(n0, abs=0.6), (l, node, n0)
+
+
+def test_carrier_wavenumber_matches_bloch_dispersion_L_and_backward_TR2():
+    """Wavenumber of the transmitted carrier, from the phase between neighbouring beads of the
+    Fourier component at the drive frequency (Z_(n+1)/Z_n = exp(-i k a) for a wave
+    exp(i(omega t - k n a))), equals the Bloch k(f) of the lead's dispersion stage within 0.5 %:
+    longitudinal wave at 3 kHz (1-DOF engine, 100 beads so no reflection returns in 8 ms) and the
+    transverse-rotational TR2 wave at 7.5 kHz (sagittal 3-DOF engine, 38 beads, F0 = 1.23 N as in
+    thesis Fig. 2.25). TR2 has negative group velocity on the free chain: its phase runs
+    towards the driver, the opposite sign to L — a check of the u_y/phi_z lever-arm coupling."""
+    from dynamics.dispersion import chain_dispersion
+
+    F0_ = 1.23
+    d = chain_dispersion(st.ChainStiffness.from_loads(F0_, R, E, NU), R, RHO, planes=("sagittal",)).planes["sagittal"]
+    a = 2 * R
+    out = {}
+    for n_beads, direction, comp, f, cycles, T in ((100, "x", "ux", 3000.0, 8, 8e-3), (38, "y", "uy", 7500.0, 12, 5e-3)):
+        net = st.hertz_chain(n_beads, R, E, NU, RHO, F0_)
+        res = td.simulate(net, dr.GaussianBurst(f, cycles, 1e-10), duration=T, dt=5e-7, record_every=2,
+                          model="linear", drive_direction=direction, driver=LOSSLESS)
+        assert res.summary["dofs"] == ("longitudinal" if direction == "x" else "sagittal")
+        v = res.dataset.velocity.sel(dof=comp).values
+        t = res.dataset.time.values
+        Z = (v * np.exp(-2j * np.pi * f * t)[:, None]).sum(axis=0)
+        ka = np.angle(Z[11:25] / Z[10:24])
+        # the branch carrying f: L is dominated by u_x, TR2 is the band above the flat rolling branch
+        br = [b.branch for b in d.bands if (b.dominant == "ux") == (direction == "x") and b.f_max_hz > 0][0]
+        fb = d.f_hz[:, br]
+        order = np.argsort(fb)
+        k_bloch = np.interp(f, fb[order], d.k[order])
+        vg = np.interp(k_bloch, d.k, d.group_velocity[:, br])
+        assert np.abs(ka).mean() == pytest.approx(k_bloch * a, rel=5e-3)
+        assert ka.std() < 0.01 * np.abs(ka).mean()
+        out[direction] = (np.sign(ka.mean()), np.sign(vg))
+    assert out["x"][1] > 0 > out["y"][1]  # L forward, TR2 backward (Bloch group velocities)
+    assert out["x"][0] == -out["y"][0]  # and the measured phases run in opposite directions
