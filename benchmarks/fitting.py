@@ -144,7 +144,8 @@ def main():
     cost = {"lsq_exact": {"seconds": f.seconds, "evaluations": f.n_evaluations, "F0": f.F0, "tau": f.tau},
             "lsq_verlet": {"seconds": fv.seconds, "evaluations": fv.n_evaluations, "F0": fv.F0, "tau": fv.tau},
             "nelder_mead_verlet": {"seconds": nm_s, "evaluations": nm_n, "F0": nm_F0, "tau": nm_tau},
-            "speedup_vs_nelder_mead": nm_s / f.seconds}
+            "speedup_vs_nelder_mead": nm_s / f.seconds, "speedup_same_model": nm_s / fv.seconds,
+            "exact_over_verlet_time": f.seconds / fv.seconds}
     print("cost", json.dumps(cost, indent=1), flush=True)
     edges = band_edge_accuracy()
     out = {"truth": {"F0": F0_TRUE, "tau": TAU_TRUE, "n_beads": 38, "noise_calibration": 0.02},
@@ -186,7 +187,9 @@ def main():
     for b, n in zip(bars, evs):
         a.text(b.get_x() + b.get_width() / 2, b.get_height(), f"{n} runs", ha="center", va="bottom", fontsize=8)
     a.set_ylabel("wall time of the fit (s)")
-    a.set_title(f"cost on one record: {cost['speedup_vs_nelder_mead']:.1f}x faster than Nelder-Mead", fontsize=10)
+    a.set_title(f"one record: least squares {cost['speedup_same_model']:.1f}x faster than Nelder-Mead on the same "
+                f"Verlet model\n(exact propagator: no time-step bias, {cost['exact_over_verlet_time']:.1f}x the time of Verlet)",
+                fontsize=9)
     fig.suptitle("magran fit: 38-bead free chain, F0 = 1.8 N, tau = 2.4 ms (synthetic, Verlet data, exact-model fit)")
     fig.tight_layout()
     fig.savefig(OUT / "fitting.png")

@@ -48,7 +48,7 @@ from . import contact as hm
 from . import drives as dr
 from . import timedomain as td
 from .dispersion import plane_dofs, plane_dispersion
-from .lattice import bloch_matrices
+from .lattice import bloch_components, mass_vector
 from .structures import ChainStiffness, ball_mass_inertia, hertz_chain, periodic_chain_cell
 
 QUANTITIES = ("displacement", "velocity")
@@ -771,9 +771,10 @@ class _Forward:
         if integrator == "exact" and setup.model != "linear":
             raise IllPosedFitError(f"integrator = 'exact' needs model = 'linear' (got {setup.model!r})")
         # sub-steps per sample: the exact propagator integrates a piecewise cubic through the
-        # drive at dt/3, so 8 steps per period of the drive's fastest content make its input
-        # error negligible; an explicit scheme needs ~20 for its own phase error (< 1e-4)
-        per_period = 8.0 if integrator == "exact" else 20.0
+        # drive at dt/3, so 4 steps per period of the drive's fastest content make its input
+        # error negligible (2 and 8 change F0 by < 1e-7, tau by < 3e-5 relative on the 38-bead
+        # benchmark); an explicit scheme needs ~20 for its own phase error (< 1e-4)
+        per_period = 4.0 if integrator == "exact" else 20.0
         self.r = max(1, int(math.ceil(per_period * f_max / fs))) if f_max > 0 else 1
         self.dt = 1.0 / (fs * self.r)
         self.n_steps = (self.k0 + record.n_time - 1) * self.r
@@ -940,7 +941,7 @@ def fit_load_and_damping(record: ChainRecord, setup: ChainSetup, drive, *, guess
             return (model(q)[:nw] - data[:nw]).ravel() / data_rms
         p = np.clip(p, lower, upper)
         res = least_squares(resid, p, bounds=(lower, upper), method="trf", x_scale=np.array([0.05, 0.2] + ([0.05] if fit_scale else [])),
-                            diff_step=1e-6, max_nfev=max_evaluations, xtol=1e-8, ftol=1e-10, gtol=1e-10)
+                            diff_step=1e-6, max_nfev=max_evaluations, xtol=1e-8, ftol=1e-9, gtol=1e-10)
         if res.status <= 0 or not np.all(np.isfinite(res.x)):
             raise FitConvergenceError(f"least squares did not converge on the first {nw} samples ({res.message})")
         p = res.x
@@ -1015,10 +1016,14 @@ def band_edge_frequency(stiffness: ChainStiffness, radius: float, mass: float, i
     if not (0 <= band < dofs.size):
         raise IllPosedFitError(f"band = {band!r} is not allowed; the {plane} plane has bands 0..{dofs.size - 1}")
     a = 2.0 * radius
+    # K(k) = sum_s K_s exp(i s k a): assemble the shift blocks once, evaluate many k cheaply
+    comps = {sh: Ks[np.ix_(dofs, dofs)] for sh, Ks in bloch_components(cell).items()}
+    s = 1.0 / np.sqrt(mass_vector(cell)[dofs])
+    scale = s[:, None] * s[None, :]
+
     def freqs(k):
-        m, K = bloch_matrices(cell, np.atleast_1d(k))
-        s = 1.0 / np.sqrt(m[dofs])
-        D = K[:, dofs[:, None], dofs[None, :]] * (s[:, None] * s[None, :])
+        k = np.atleast_1d(np.asarray(k, dtype=float))
+        D = sum(np.exp(1j * sh * k * a)[:, None, None] * Ks for sh, Ks in comps.items()) * scale
         w2 = np.linalg.eigvalsh(D)[:, band]
         return np.sqrt(np.maximum(w2, 0.0)) / (2 * np.pi)
 
@@ -1029,7 +1034,7 @@ def band_edge_frequency(stiffness: ChainStiffness, radius: float, mass: float, i
     lo, hi = k[max(i - 1, 0)], k[min(i + 1, n_k - 1)]
     # the extremum may sit at k = 0, at pi/a or inside the zone: refine around the grid optimum
     r = minimize_scalar(lambda kk: sign * freqs(kk)[0], bounds=(lo, hi), method="bounded",
-                        options={"xatol": 1e-10 * np.pi / a})
+                        options={"xatol": 1e-8 * np.pi / a})
     return float(sign * min(r.fun, sign * f[i]))
 
 
