@@ -16,8 +16,8 @@ axi-*             the axisymmetric stack magnet / bead / bead (cheap), to push t
                   fragment step of the mesher fail, so gap sweeps stop at 1 um.)
 
 Writes ``benchmarks/results/contact_force.json`` and ``contact_force.png`` (temp name, renamed at
-the end). Run: ``python benchmarks/contact_force.py [--quick]`` (~25 min full on 2 cores,
-~3 min quick).
+the end; ``complete`` is false in the JSON while studies are still running). Run:
+``python benchmarks/contact_force.py [--quick] [--parts axi,3d]``.
 """
 from __future__ import annotations
 
@@ -79,43 +79,53 @@ def stack_axi(gap, law, h_contact, res=1.0, method="volume", Br=1.32):
             "newton": sol.info.get("nonlinear_iterations", 0)}
 
 
-def run(quick: bool):
+def _save(out, jpath):
+    tmp = jpath.with_suffix(".tmp.json")
+    tmp.write_text(json.dumps(out, indent=1))
+    os.replace(tmp, jpath)
+
+
+def run(quick: bool, parts, jpath, out):
+    """Run the studies of ``parts`` ("axi", "3d"), saving the JSON after each study."""
     lin, sat = 700.0, builtin_bh("440C")
-    out = {"setup": "two 15.875 mm 440C beads on alternating B1 magnets (4 x 10 mm, 1.32 T); F0 = x-force on bead 1",
-           "bh_440C": {"mu_initial": sat.mu_initial, "J_sat": sat.J_sat}, "studies": {}}
-    S = out["studies"]
+    out.setdefault("setup", "two 15.875 mm 440C beads on alternating B1 magnets (4 x 10 mm, 1.32 T); "
+                   "F0 = x-force on bead 1 (3D) / axial pull of the top bead (axisym stack)")
+    out["bh_440C"] = {"mu_initial": sat.mu_initial, "J_sat": sat.J_sat}
+    S = out.setdefault("studies", {})
     log = lambda *a: print(*a, flush=True)  # noqa: E731
 
-    # ---- axisymmetric stack (cheap): deep sweeps
-    gaps_axi = [1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6]  # gmsh/OCC fragments fail below ~0.3 um
-    hc_axi = [2e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 1e-8]
-    if quick:
-        gaps_axi, hc_axi = gaps_axi[::3], hc_axi[::3]
-    for name, law in (("linear", lin), ("sat", sat)):
-        S[f"axi-{name}-gap"] = [stack_axi(g, law, g / 3) for g in gaps_axi]
-        log(name, "axi gap", [round(r["F0"], 4) for r in S[f"axi-{name}-gap"]])
-        S[f"axi-{name}-contact"] = [stack_axi(0.0, law, h) for h in hc_axi]
-        log(name, "axi contact", [round(r["F0"], 4) for r in S[f"axi-{name}-contact"]])
-    S["axi-sat-Js"] = []
-    for js in ([1.0, 1.2, 1.4, 1.6] if not quick else [1.0, 1.6]):
-        r = stack_axi(0.0, FrohlichKennellyBH(700.0, js), 1e-6)
-        r["J_sat"] = js
-        S["axi-sat-Js"].append(r)
-    log("axi Js", [(r["J_sat"], round(r["F0"], 4)) for r in S["axi-sat-Js"]])
+    def study(name, fn, items):
+        S[name] = [fn(x) for x in items]
+        log(name, [(r.get("gap"), r.get("h_contact"), round(r["F0"], 4), round(r["seconds"], 1)) for r in S[name]])
+        _save(out, jpath)
 
-    # ---- 3D, the thesis geometry
-    gaps3 = [1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6] if not quick else [1e-3, 1e-5]
-    hc3 = [1.25e-4, 3e-5, 1e-5, 3e-6] if not quick else [1.25e-4, 1e-5]
-    S["3d-linear-gap"] = [pair_3d(g, lin, g / 2) for g in gaps3]
-    log("3d linear gap", [round(r["F0"], 4) for r in S["3d-linear-gap"]])
-    S["3d-linear-gap-fine"] = [pair_3d(g, lin, g / 6) for g in gaps3[1::3]]
-    log("3d linear gap fine", [round(r["F0"], 4) for r in S["3d-linear-gap-fine"]])
-    S["3d-linear-contact"] = [pair_3d(0.0, lin, h) for h in hc3]
-    log("3d linear contact", [round(r["F0"], 4) for r in S["3d-linear-contact"]])
-    S["3d-sat-contact"] = [pair_3d(0.0, sat, h) for h in hc3[:3]]
-    log("3d sat contact", [round(r["F0"], 4) for r in S["3d-sat-contact"]])
-    S["3d-sat-gap"] = [pair_3d(g, sat, g / 2) for g in (gaps3[::3] if not quick else gaps3)]
-    log("3d sat gap", [round(r["F0"], 4) for r in S["3d-sat-gap"]])
+    if "axi" in parts:
+        # axisymmetric stack (cheap): deep sweeps
+        gaps_axi = [1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6]  # gmsh/OCC fragments fail below ~0.3 um
+        hc_axi = [2e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 1e-8]
+        if quick:
+            gaps_axi, hc_axi = gaps_axi[::3], hc_axi[::3]
+        for name, law in (("linear", lin), ("sat", sat)):
+            study(f"axi-{name}-gap", lambda g, law=law: stack_axi(g, law, g / 3), gaps_axi)
+            study(f"axi-{name}-contact", lambda h, law=law: stack_axi(0.0, law, h), hc_axi)
+
+        def js_run(js):
+            r = stack_axi(0.0, FrohlichKennellyBH(700.0, js), 1e-6)
+            r["J_sat"] = js
+            return r
+        study("axi-sat-Js", js_run, [1.0, 1.2, 1.4, 1.6] if not quick else [1.0, 1.6])
+
+    if "3d" in parts:
+        # 3D, the thesis geometry (resolution 0.7: the bead-magnet F is within 1 % of resolution 1,
+        # and the contact region is refined separately by h_contact)
+        res = 0.7
+        gaps3 = [1e-3, 1e-4, 1e-5, 1e-6] if not quick else [1e-3, 1e-5]
+        hc3 = [1.25e-4, 3e-5, 1e-5] if not quick else [1.25e-4, 1e-5]
+        study("3d-linear-gap", lambda g: pair_3d(g, lin, g / 2, res=res), gaps3)
+        study("3d-linear-gap-fine", lambda g: pair_3d(g, lin, g / 6, res=res), [1e-5])
+        study("3d-linear-contact", lambda h: pair_3d(0.0, lin, h, res=res), hc3)
+        study("3d-sat-contact", lambda h: pair_3d(0.0, sat, h, res=res), hc3[:2])
+        study("3d-sat-gap", lambda g: pair_3d(g, sat, g / 2, res=res), [1e-4, 1e-5])
     return out
 
 
@@ -169,20 +179,20 @@ def plot(out, path):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer points (smoke run)")
+    ap.add_argument("--parts", default="axi,3d", help="comma-separated studies to (re)run: axi, 3d")
     ap.add_argument("--plot-only", action="store_true", help="re-plot the existing JSON")
     args = ap.parse_args(argv)
     RESULTS.mkdir(exist_ok=True)
     jpath = RESULTS / "contact_force.json"
-    if args.plot_only:
-        out = json.loads(jpath.read_text())
-    else:
+    out = json.loads(jpath.read_text()) if jpath.exists() else {}
+    if not args.plot_only:
         t0 = time.perf_counter()
-        out = run(args.quick)
-        out["seconds_total"] = time.perf_counter() - t0
+        out["complete"] = False
+        run(args.quick, set(args.parts.split(",")), jpath, out)
+        out["seconds_last_run"] = time.perf_counter() - t0
         out["quick"] = args.quick
-        tmp = jpath.with_suffix(".tmp.json")
-        tmp.write_text(json.dumps(out, indent=1))
-        os.replace(tmp, jpath)
+        out["complete"] = True
+        _save(out, jpath)
     plot(out, RESULTS / "contact_force.png")
 
 
