@@ -9,11 +9,13 @@ and ``spacing_m``. Modules:
 * :mod:`.harmonics` -- harmonic amplitudes in reflection-free windows, 2nd-harmonic nodes;
 * :mod:`.spectra` -- amplitude / transmission spectra and spectrograms;
 * :mod:`.complex_k` -- complex wavenumbers by matrix pencil along the bead index;
+* :mod:`.ensemble` -- seeded random per-contact loads, power-averaged maps (disorder studies);
 * :mod:`.plots` -- matplotlib figures.
 """
 from ._input import AnalysisWarning, SpaceTimeField, as_space_time
 from .complex_k import ComplexWavenumbers, complex_wavenumbers, matrix_pencil_poles, monatomic_complex_wavenumber
 from .dispersion_map import DispersionMap, directional_components, dispersion_map
+from .ensemble import EnsembleMap, average_maps, random_contact_loads
 from .group_velocity import (GroupVelocityResult, envelope, group_velocities, group_velocity_time_of_flight,
                              narrowband)
 from .harmonics import (HarmonicAmplitudes, ReflectionFreeWindows, h2_detuning, h2_minima_sites,
@@ -24,6 +26,7 @@ from .spectra import Spectrogram, Spectrum, amplitude_spectrum, spectrogram, tra
 __all__ = [
     "AnalysisWarning", "SpaceTimeField", "as_space_time",
     "DispersionMap", "dispersion_map", "directional_components",
+    "EnsembleMap", "average_maps", "random_contact_loads",
     "GroupVelocityResult", "envelope", "narrowband", "group_velocity_time_of_flight", "group_velocities",
     "HarmonicAmplitudes", "ReflectionFreeWindows", "harmonic_amplitudes", "h2_minima_sites", "h2_detuning",
     "predicted_h2_minima", "reflection_free_windows", "monatomic_wavenumber", "monatomic_group_velocity",
