@@ -43,6 +43,9 @@ from dynamics import timedomain as td  # noqa: E402
 
 R, E, NU, RHO, F0 = 7.9375e-3, 200e9, 0.30, 7650.0, 1.8
 REC_DT = 1e-5  # recording interval, s (common to every run so errors compare like with like)
+# CPU time of the process for the integration: the machine is shared (load > 2 on 2 cores
+# during these runs), and CPU time is what "one core" means; wall time is also recorded
+TIMER = "cpu_seconds"
 
 
 def chain(n):
@@ -64,7 +67,7 @@ def run(net, drive, model, integrator, duration, *, dt=None, rtol=None, repeat=3
     best, res = math.inf, None
     for _ in range(repeat):
         res = td.simulate(net, drive, **kw)
-        best = min(best, res.summary["seconds"])
+        best = min(best, res.summary[TIMER])
     return res.dataset.displacement.values, best, res.summary
 
 
@@ -90,7 +93,8 @@ def work_precision(case, quick=False):
     if model != "linear":
         out["reference_vs_rk4_dt_0.125us"] = float(np.abs(chk - ref).max() / scale)
     div = [1, 2, 4, 8, 16, 32, 64] if not quick else [1, 4, 16]
-    sweeps = {"verlet": [REC_DT / k for k in div], "rk4": [REC_DT / k for k in div[:-1]]}
+    sweeps = {"verlet": [REC_DT / k for k in div], "rk4": [REC_DT / k for k in div[:-1]],
+              "verlet4": [REC_DT / k for k in div[:-1]], "verlet6": [REC_DT / k for k in div[:-2]]}
     if model == "linear":
         sweeps["exact"] = [REC_DT / k for k in (1, 2, 4, 8, 16)]
     for integ, dts in sweeps.items():
@@ -169,7 +173,7 @@ def throughput(quick=False):
             for _ in range(3 if not quick else 1):  # best of 3: the machine is shared
                 res = td.simulate(net, drive, duration=s * 1.25e-6, dt=1.25e-6, model="nonlinear", integrator=integ,
                                   kernel=kernel, record_every=max(1, s // 20), record_beads=beads, damping_tau=2.4e-3)
-                best = max(best, res.summary["dof_steps_per_second"])
+                best = max(best, res.summary["n_dofs"] * res.summary["steps"] / max(res.summary[TIMER], 1e-9))
             row[label] = best
             row[label + "_kernel"] = res.summary["kernel"]
         out.append(row)
@@ -193,7 +197,9 @@ def million_child(n: int, steps: int):
         "n_beads": n, "steps": steps, "record_every": steps // 4, "recorded_shape": list(ds.displacement.shape),
         "recorded_MB": float((ds.displacement.nbytes + ds.velocity.nbytes) / 2**20),
         "network_build_seconds": t_net, "simulate_total_seconds": t_sim, "integration_seconds": res.summary["seconds"],
-        "dof_steps_per_second": res.summary["dof_steps_per_second"], "kernel": res.summary["kernel"],
+        "dof_steps_per_second": res.summary["dof_steps_per_second"],
+        "dof_steps_per_cpu_second": res.summary["n_dofs"] * steps / res.summary["cpu_seconds"], "kernel": res.summary["kernel"],
+        "integration_cpu_seconds": res.summary["cpu_seconds"],
         "peak_rss_MB_after_network": rss_net,
         "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "finite": bool(np.all(np.isfinite(ds.displacement.values))),
@@ -208,7 +214,8 @@ def plot(result, path):
 
     wp = result["work_precision"]
     fig, axes = plt.subplots(2, 2, figsize=(12, 9.5), dpi=110)
-    styles = {"verlet": ("o-", "C0"), "rk4": ("s-", "C1"), "exact": ("^-", "C2"), "dop853": ("D--", "C3")}
+    styles = {"verlet": ("o-", "C0"), "rk4": ("s-", "C1"), "exact": ("^-", "C2"), "dop853": ("D--", "C3"),
+              "verlet4": ("v-", "C4"), "verlet6": ("P-", "C5")}
     titles = {"linear": "linear chain (38 beads)", "nonlinear": "Hertz, delta/delta0 = 0.1",
               "strong": "Hertz, delta/delta0 = 1 (contacts open)"}
     for ax, case in zip(axes.flat[:3], wp):
@@ -218,11 +225,12 @@ def plot(result, path):
                 continue
             x, y = zip(*p)
             m, c = styles[name]
-            ax.loglog(x, y, m, color=c, label={"dop853": "scipy solve_ivp DOP853"}.get(name, name))
-        sp = case["speedup_vs_dop853"].get("1e-04") or case["speedup_vs_dop853"].get("1e-03")
-        note = f"\nspeed-up at equal error 1e-4: {sp['ratio']:.0f}x ({sp['best']})" if sp else ""
+            ax.loglog(x, y, m, color=c, label={"dop853": "scipy solve_ivp DOP853", "verlet4": "verlet4 (Yoshida)",
+                                               "verlet6": "verlet6 (Yoshida)"}.get(name, name))
+        parts = [f"{k}: {v['ratio']:.0f}x ({v['best']})" for k, v in case["speedup_vs_dop853"].items() if v]
+        note = "\nspeed-up vs DOP853 at equal error " + ", ".join(parts[:2]) + ("\n" + ", ".join(parts[2:]) if parts[2:] else "")
         ax.set_title(titles[case["case"]] + note, fontsize=10)
-        ax.set_xlabel("wall time of the integration (s)")
+        ax.set_xlabel("CPU time of the integration (s)")
         ax.set_ylabel("max relative error vs reference")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
@@ -233,12 +241,12 @@ def plot(result, path):
                         ("rk4", "^-", "RK4, fused chain kernel (4 force evaluations/step)")):
         ax.loglog(n, [r[key] for r in tp], m, label=lab)
     mil = result.get("million")
-    if mil and "dof_steps_per_second" in mil:
-        ax.loglog([mil["n_beads"]], [mil["dof_steps_per_second"]], "*", ms=14, color="C0",
+    if mil and "dof_steps_per_cpu_second" in mil:
+        ax.loglog([mil["n_beads"]], [mil["dof_steps_per_cpu_second"]], "*", ms=14, color="C0",
                   label=f"10^6 beads, peak RSS {mil['peak_rss_MB']:.0f} MB")
     ax.axhline(5e7, color="k", ls=":", label="target 5e7 DOF-steps/s")
     ax.set_xlabel("chain length (beads = DOFs, longitudinal)")
-    ax.set_ylabel("DOF-steps per second (one core)")
+    ax.set_ylabel("DOF-steps per CPU second (one core)")
     ax.set_title("Hertz chain throughput versus length", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
@@ -261,7 +269,9 @@ def main():
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
     result = {"machine": {"platform": platform.platform(), "python": platform.python_version(), "cpu_count": os.cpu_count()},
-              "note": "wall times of the integration only (compilation excluded: numba cache warm); machine shared with other jobs"}
+              "note": "CPU times (time.process_time) of the integration only, compilation excluded (numba cache warm); "
+                      "the machine is shared with other jobs, so wall times are noisier",
+              "load_average_at_start": os.getloadavg()}
     wp = []
     for case in ("linear", "nonlinear", "strong"):
         print(f"work-precision: {case}", flush=True)

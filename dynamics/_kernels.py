@@ -229,13 +229,18 @@ def _check(e, w, d, e0, scale, tol):
 @njit(cache=True)
 def verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_rec, e_rec,
            minv, gamma, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4,
-           b_idx, b_val, dcode, dpar, dtt, dtu, energy_scale, energy_tol):
-    """Velocity Verlet (kick-drift-kick) with the damping half-kick taken implicitly.
+           b_idx, b_val, dcode, dpar, dtt, dtu, energy_scale, energy_tol, weights):
+    """Velocity Verlet (kick-drift-kick) with the damping half-kick taken implicitly, optionally
+    composed into a higher-order symmetric method.
 
-    v_(n+1/2) = v_n + dt/2 (a(q_n) - gamma v_n);  q_(n+1) = q_n + dt v_(n+1/2);
-    v_(n+1) = (v_(n+1/2) + dt/2 a(q_(n+1))) / (1 + gamma dt/2).
-    Second order, symplectic without damping (stable for omega_max dt < 2), and the damping
-    half-step is unconditionally stable. ``q``, ``v`` are advanced in place.
+    One sub-step of size h:
+    v_(n+1/2) = v_n + h/2 (a(q_n) - gamma v_n);  q_(n+1) = q_n + h v_(n+1/2);
+    v_(n+1) = (v_(n+1/2) + h/2 a(q_(n+1))) / (1 + gamma h/2).
+    Second order, symplectic without damping (stable for omega_max h < 2) and time-symmetric
+    (the damping is the trapezoidal rule), so the composition of sub-steps h = w_i dt with
+    Yoshida's weights (``weights``; [1.0] for plain Verlet) raises the order to 4 or 6
+    (Yoshida, Phys. Lett. A 150 (1990) 262). ``q``, ``v`` are advanced in place; the actuator
+    time advances with the drifts.
 
     Returns (status, steps done); status OK, NOT_FINITE or ENERGY_GROWTH.
     Records q[rec_idx], v[rec_idx] and (E, W, D, u_act) every ``rec_every`` steps (row 0 = t0).
@@ -253,20 +258,24 @@ def verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_rec, 
         v_rec[0, k] = v[rec_idx[k]]
     e_rec[0, 0], e_rec[0, 1], e_rec[0, 2], e_rec[0, 3] = e0, 0.0, 0.0, u
     scale = max(energy_scale, abs(e0))
-    hdt = 0.5 * dt
+    t = t0
     for step in range(1, nsteps + 1):
-        for r in range(n):
-            v[r] += hdt * (a[r] - gamma[r] * v[r])
-            q[r] += dt * v[r]
-        t = t0 + step * dt
-        u = drive_value(dcode, dpar, dtt, dtu, t)
-        accelerations(q, u, a, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val)
-        for r in range(n):
-            v[r] = (v[r] + hdt * a[r]) / (1.0 + hdt * gamma[r])
-        pin1, pd1 = _powers(v, u, minv, gamma, b_idx, b_val)
-        W += hdt * (pin + pin1)
-        D += hdt * (pd + pd1)
-        pin, pd = pin1, pd1
+        for w in weights:
+            h = w * dt
+            hh = 0.5 * h
+            for r in range(n):
+                v[r] += hh * (a[r] - gamma[r] * v[r])
+                q[r] += h * v[r]
+            t += h
+            u = drive_value(dcode, dpar, dtt, dtu, t)
+            accelerations(q, u, a, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4, b_idx, b_val)
+            for r in range(n):
+                v[r] = (v[r] + hh * a[r]) / (1.0 + hh * gamma[r])
+            pin1, pd1 = _powers(v, u, minv, gamma, b_idx, b_val)
+            W += hh * (pin + pin1)
+            D += hh * (pd + pd1)
+            pin, pd = pin1, pd1
+        t = t0 + step * dt  # no drift of the clock through the sub-step sums
         rec = step % rec_every == 0
         if rec or step % check_every == 0 or step == nsteps:
             e = energy(q, v, minv, K_ptr, K_idx, K_val, G_ptr, G_idx, G_val, nl_kind, cA, cd0, cF0, ck2, ck3, ck4)
@@ -445,8 +454,9 @@ def _chain_step(q, v, a, u, dt, hdt, minv, gm, gamma, inv_den, kind, cA, cd0, cF
 @njit(cache=True)
 def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_rec, e_rec,
                  minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val,
-                 dcode, dpar, dtt, dtu, energy_scale, energy_tol):
-    """Velocity Verlet specialised to a 1-DOF-per-bead nearest-neighbour chain.
+                 dcode, dpar, dtt, dtu, energy_scale, energy_tol, weights):
+    """Velocity Verlet specialised to a 1-DOF-per-bead nearest-neighbour chain (optionally
+    composed with Yoshida's ``weights``, as :func:`verlet`).
 
     Contact c < n - 1 joins DOF c and c + 1 (compression q_c - q_(c+1)); contact n - 1 is the
     far wall (compression q_(n-1)), absent when ``kind[n-1] < 0`` (free end). DOF 0 is tied to
@@ -457,7 +467,11 @@ def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v
     a = np.empty(n)
     hdt = 0.5 * dt
     gm = gamma / minv
-    inv_den = 1.0 / (1.0 + hdt * gamma)
+    ns = weights.shape[0]
+    inv_dens = np.empty((ns, n))
+    for i in range(ns):
+        for r in range(n):
+            inv_dens[i, r] = 1.0 / (1.0 + 0.5 * weights[i] * dt * gamma[r])
     u = drive_value(dcode, dpar, dtt, dtu, t0)
     _chain_forces(q, v, u, a, minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val, hdt, False)
     e0 = _chain_energy(q, v, minv, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left)
@@ -472,15 +486,19 @@ def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v
     pd = 0.0
     for r in range(n):
         pd += gamma[r] * v[r] * v[r] / minv[r]
+    t = t0
     for step in range(1, nsteps + 1):
+        for i in range(ns):
+            h = weights[i] * dt
+            t += h
+            u = drive_value(dcode, dpar, dtt, dtu, t)
+            pd1 = _chain_step(q, v, a, u, h, 0.5 * h, minv, gm, gamma, inv_dens[i], kind, cA, cd0, cF0, ck2, ck3, ck4,
+                              k_left, b_val)
+            pin1 = u * b_val * v[0]
+            W += 0.5 * h * (pin + pin1)
+            D += 0.5 * h * (pd + pd1)
+            pin, pd = pin1, pd1
         t = t0 + step * dt
-        u = drive_value(dcode, dpar, dtt, dtu, t)
-        pd1 = _chain_step(q, v, a, u, dt, hdt, minv, gm, gamma, inv_den, kind, cA, cd0, cF0, ck2, ck3, ck4,
-                          k_left, b_val)
-        pin1 = u * b_val * v[0]
-        W += hdt * (pin + pin1)
-        D += hdt * (pd + pd1)
-        pin, pd = pin1, pd1
         rec = step % rec_every == 0
         if rec or step % check_every == 0 or step == nsteps:
             e = _chain_energy(q, v, minv, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left)

@@ -32,7 +32,8 @@ Driver (thesis (2.39))
 
 Integrators (``integrator``)
     ``"verlet"`` (default): velocity Verlet, symplectic, damping half-kick implicit;
-    ``"rk4"``: classic Runge-Kutta (the thesis' method); ``"exact"``: linear model only,
+    ``"verlet4"``, ``"verlet6"``: Yoshida's symmetric compositions of that step (orders 4, 6,
+    still symplectic); ``"rk4"``: classic Runge-Kutta (the thesis' method); ``"exact"``: linear model only,
     z_(n+1) = exp(A h) z_n + exact integral of the piecewise-cubic actuator signal (matrix
     exponential of an augmented matrix, Al-Mohy & Higham 2011, Thm 2.1): no stability limit and
     no time-step error for the system itself; ``"dop853"``: scipy ``solve_ivp`` reference.
@@ -63,7 +64,17 @@ from .lattice import (DOF_NAMES, SUBSTRATE, ContactArrays, Network, contact_arra
                       mass_vector)
 
 MODELS = ("linear", "nonlinear", "fpu")
-INTEGRATORS = ("verlet", "rk4", "exact", "dop853")
+INTEGRATORS = ("verlet", "rk4", "exact", "dop853", "verlet4", "verlet6")
+
+# Yoshida (1990) symmetric compositions of the Verlet step: order 4 (triple jump) and order 6
+# (his "solution A"); the weights sum to 1
+_Y4 = 1.0 / (2.0 - 2.0 ** (1.0 / 3.0))
+_Y6 = (0.784513610477560, 0.235573213359357, -1.17767998417887)
+COMPOSITION_WEIGHTS = {
+    "verlet": np.array([1.0]),
+    "verlet4": np.array([_Y4, 1.0 - 2.0 * _Y4, _Y4]),
+    "verlet6": np.array([*_Y6, 1.0 - 2.0 * sum(_Y6), *_Y6[::-1]]),
+}
 DOF_SETS = ("auto", "longitudinal", "sagittal", "full")
 FAR_ENDS = ("free", "fixed")
 AXES = {"x": 0, "y": 1, "z": 2}
@@ -614,6 +625,27 @@ def rk4_stability_radius(angle: float) -> float:
     return lo
 
 
+def composition_stability_interval(weights) -> float:
+    """Largest x = omega dt for which the composed Verlet map of the undamped oscillator is
+    stable (|trace| <= 2 of the product of the 2x2 one-step matrices), first crossing from 0."""
+    def trace(x):
+        M = np.eye(2)
+        for w in weights:
+            y = w * x
+            # Verlet on (q, v/omega): [[1 - y^2/2, y], [-y (1 - y^2/4), 1 - y^2/2]]
+            S = np.array([[1 - 0.5 * y * y, y], [-y * (1 - 0.25 * y * y), 1 - 0.5 * y * y]])
+            M = S @ M
+        return abs(np.trace(M))
+    x, step = 1e-3, 1e-3
+    while trace(x + step) <= 2.0 + 1e-12 and x < 4.0:
+        x += step
+    lo, hi = x, x + step
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if trace(mid) <= 2.0 + 1e-12 else (lo, mid)
+    return lo
+
+
 def stability_limit(system: System, integrator: str, xi_max: float = 0.0) -> tuple[float, float, str]:
     """(omega_max rad/s, largest stable dt s, the rule used) for ``integrator``."""
     w = omega_max(system, xi_max)
@@ -623,6 +655,9 @@ def stability_limit(system: System, integrator: str, xi_max: float = 0.0) -> tup
         return w, math.inf, "no stiffness"
     if integrator == "verlet":
         return w, 2.0 / w, "velocity Verlet: dt < 2 / omega_max (damping taken implicitly)"
+    if integrator in COMPOSITION_WEIGHTS:
+        x = composition_stability_interval(COMPOSITION_WEIGHTS[integrator])
+        return w, x / w, f"{integrator} (Yoshida composition of Verlet): omega_max dt < {x:.4f}"
     g = float(np.max(system.gamma)) if system.gamma.size else 0.0
     lam = complex(-0.5 * g, math.sqrt(max(w * w - 0.25 * g * g, 0.0)))
     dt = rk4_stability_radius(math.atan2(lam.imag, lam.real)) / abs(lam)
@@ -685,8 +720,9 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
         Time step, s. Explicit integrators reject a step beyond their stability limit; "auto"
         takes ``dt_safety`` times the limit, at most 1/(20 f_max) of the drive (exact, dop853:
         1/(40 f_max), their step being only the input/output resolution).
-    integrator : {"verlet", "rk4", "exact", "dop853"}, optional
-        Default: "verlet".
+    integrator : {"verlet", "rk4", "exact", "dop853", "verlet4", "verlet6"}, optional
+        Default: "verlet". "verlet4"/"verlet6": Yoshida's symmetric compositions of the Verlet
+        step (orders 4 and 6; 3 and 7 force evaluations per step, still symplectic).
     drive_direction : "x" | "y" | "z" or (3,) array
     driver : Driver
         Actuator coupling (thesis (2.39)).
@@ -754,7 +790,7 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
     if isinstance(dt, str):
         if dt != "auto":
             raise ValueError(f"simulate.dt = {dt!r} is not allowed; give a step in s or 'auto'")
-        if integrator in ("verlet", "rk4"):
+        if integrator in ("verlet", "rk4", "verlet4", "verlet6"):
             dt_v = dt_safety * dt_lim
             if f_max > 0:
                 dt_v = min(dt_v, 1.0 / (20.0 * f_max))
@@ -803,7 +839,7 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
     e_rec = np.full((nsamp, 4), np.nan)
     kern = "none"
     t_start = _time.perf_counter()
-    if integrator in ("verlet", "rk4"):
+    if integrator in ("verlet", "rk4", "verlet4", "verlet6"):
         use_chain = system.chain is not None and kernel in ("auto", "chain")
         if kernel == "chain" and not use_chain:
             raise ValueError("kernel = 'chain' needs a longitudinal nearest-neighbour chain driven at bead 0")
@@ -813,15 +849,23 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
             c = system.chain
             args = (system.minv, system.gamma, c["kind"], c["A"], c["d0"], c["F0"], c["k2"], c["k3"], c["k4"],
                     c["k_left"], c["b_val"], dcode, dpar, dtt, dtu, e_scale, energy_tolerance)
-            fn, kern = (_k.chain_verlet, "chain_verlet") if integrator == "verlet" else (_k.chain_rk4, "chain_rk4")
+            if integrator == "rk4":
+                fn, kern = _k.chain_rk4, "chain_rk4"
+            else:
+                fn, kern = _k.chain_verlet, f"chain_{integrator}"
+                args = args + (COMPOSITION_WEIGHTS[integrator],)
         else:
             args = system.kernel_args() + (b_idx, b_val, dcode, dpar, dtt, dtu, e_scale, energy_tolerance)
-            fn, kern = (_k.verlet, "verlet") if integrator == "verlet" else (_k.rk4, "rk4")
+            if integrator == "rk4":
+                fn, kern = _k.rk4, "rk4"
+            else:
+                fn, kern = _k.verlet, integrator
+                args = args + (COMPOSITION_WEIGHTS[integrator],)
         # compile or load from the cache outside the timed region
         fn(q.copy(), v.copy(), 0.0, dt, 0, record_every, check_every, rec_idx, q_rec[:1].copy(), v_rec[:1].copy(), e_rec[:1].copy(), *args)
-        t_start = _time.perf_counter()
+        t_start, c_start = _time.perf_counter(), _time.process_time()
         status, done = fn(q, v, 0.0, dt, nsteps, record_every, check_every, rec_idx, q_rec, v_rec, e_rec, *args)
-        seconds = _time.perf_counter() - t_start
+        seconds, cpu_seconds = _time.perf_counter() - t_start, _time.process_time() - c_start
         if status == _k.NOT_FINITE:
             raise NumericalInstabilityError(
                 f"{integrator}: the state became NaN/infinite at step {done} (t = {done * dt:.4g} s) with dt = {dt:.4g} s; "
@@ -832,11 +876,15 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
                 f"of the energy scale by step {done} (t = {done * dt:.4g} s) with dt = {dt:.4g} s; lower dt "
                 f"(stability estimate {dt_lim:.4g} s at the expected amplitude)")
     elif integrator == "exact":
+        c_start = _time.process_time()
         q_rec, v_rec, e_rec, seconds, kern = _run_exact(system, q, v, dt, nsteps, record_every, rec_idx,
                                                         dcode, dpar, dtt, dtu)
     else:
+        c_start = _time.process_time()
         q_rec, v_rec, e_rec, seconds, kern = _run_dop853(system, q, v, dt, nsteps, record_every, rec_idx, drive,
                                                          rtol, amp, f_max, w)
+    if integrator in ("exact", "dop853"):
+        cpu_seconds = _time.process_time() - c_start  # includes the (small) energy post-processing
     t = np.arange(nsamp) * dt * record_every
 
     # energy diagnostics
@@ -850,7 +898,7 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
         if Ea.size >= 2 and np.all(np.isfinite(Ea)) and Ea[0] != 0:
             drift = float(np.max(np.abs(Ea - Ea[0])) / abs(Ea[0]))
     balance = None
-    if integrator in ("verlet", "rk4"):
+    if integrator in ("verlet", "rk4", "verlet4", "verlet6"):
         res = E - e_rec[:, 1] + e_rec[:, 2] - E[0]
         scl = max(np.max(np.abs(E)), np.max(np.abs(e_rec[:, 1])), np.max(np.abs(e_rec[:, 2])), 1e-300)
         balance = float(np.max(np.abs(res)) / scl)
@@ -894,7 +942,8 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
         "dof_components": list(comps), "dof_reason": system.dofs.reason, "n_beads": net.n_beads, "n_dofs": n,
         "dt": dt, "dt_auto": dt_auto, "dt_stability_limit": parameters["dt_stability_limit"], "omega_max": w,
         "steps": nsteps, "duration": nsteps * dt, "record_every": record_every, "samples": nsamp,
-        "seconds": seconds, "dof_steps_per_second": (n * nsteps / seconds) if seconds > 0 else None,
+        "seconds": seconds, "cpu_seconds": cpu_seconds,
+        "dof_steps_per_second": (n * nsteps / seconds) if seconds > 0 else None,
         "lossless": lossless, "energy_relative_drift": drift, "energy_balance_residual": balance,
         "magran_version": version, "warnings": warnings,
     }

@@ -194,6 +194,36 @@ def test_contact_opening_lossless_collision_conserves_energy():
     assert np.abs(q[::100] - q_ref).max() < 1e-3 * np.abs(q_ref).max()
 
 
+@pytest.mark.parametrize("integrator, over", [("verlet4", 1.05), ("verlet6", 1.02), ("rk4", 1.05)])
+def test_other_explicit_limits_are_sharp(chain38, integrator, over):
+    """The stability limits of the Yoshida compositions (first x = omega dt with |trace| > 2 of
+    the composed 2x2 map: 1.5734 for the triple jump; 2.2682 for Yoshida-6, whose first unstable
+    window ends at 2.327, hence 1.02 x) and of RK4 (2 sqrt 2 on the imaginary axis) are sharp on
+    the lossless chain: 0.98 x limit stays bounded, just above it raises an ArithmeticError."""
+    system = td.build_system(chain38, model="linear", driver=LOSSLESS)
+    _, lim, _ = td.stability_limit(system, integrator)
+    q0 = np.random.default_rng(1).normal(size=38) * 1e-9
+    kw = dict(duration=3e-2, model="linear", driver=LOSSLESS, q0=q0, record_every=100, integrator=integrator,
+              _check_stability=False, energy_tolerance=1e3)
+    ok = td.simulate(chain38, None, dt=0.98 * lim, **kw)
+    assert np.all(np.isfinite(ok.dataset.energy.values)) and ok.dataset.energy.values.max() < 100 * ok.dataset.energy.values[0]
+    with pytest.raises(ArithmeticError):
+        td.simulate(chain38, None, dt=over * lim, **dict(kw, duration=0.3))
+
+
+def test_yoshida_compositions_reach_orders_4_and_6(chain38):
+    """verlet4 and verlet6 (Yoshida 1990) converge to the exact propagator at orders 4 and 6:
+    halving dt divides the error by ~16 (accept 12-20) and ~64 (accept 45-85)."""
+    drive = dr.GaussianBurst(3000.0, 5, 1e-9)
+    kw = dict(duration=3e-3, model="linear", damping_tau=2.4e-3)
+    ref = _disp(td.simulate(chain38, drive, integrator="exact", dt=0.5e-6, record_every=40, **kw))
+    scale = np.abs(ref).max()
+    for integ, dts, lo, hi in (("verlet4", (4e-6, 2e-6), 12, 20), ("verlet6", (5e-6, 2.5e-6), 45, 85)):
+        e = [np.abs(_disp(td.simulate(chain38, drive, integrator=integ, dt=dt, record_every=int(round(2e-5 / dt)), **kw))
+                    - ref).max() / scale for dt in dts]
+        assert lo < e[0] / e[1] < hi, (integ, e)
+
+
 def test_stability_limit_is_sharp_and_enforced(chain38):
     """The Verlet limit 2/omega_max from the Lanczos/dense estimate is sharp: with the check
     disabled, a lossless run at 0.98 x limit stays bounded and one at 1.05 x limit raises an
@@ -221,9 +251,13 @@ def test_stability_limit_is_sharp_and_enforced(chain38):
 
 def test_rk4_stability_region_known_values():
     """RK4 stability interval: 2 sqrt(2) on the imaginary axis, 2.7853 on the negative real axis
-    (Hairer & Wanner, Solving ODEs II, Fig. IV.2.1)."""
+    (Hairer & Wanner, Solving ODEs II, Fig. IV.2.1); plain Verlet: omega dt < 2 (closed form);
+    Yoshida's triple jump: 1.5734 (where its composed 2x2 map reaches |trace| = 2; a regression
+    value, whose sharpness the simulation test above checks independently)."""
     assert td.rk4_stability_radius(math.pi / 2) == pytest.approx(2 * math.sqrt(2), rel=1e-6)
     assert td.rk4_stability_radius(math.pi) == pytest.approx(2.785293563, rel=1e-6)
+    assert td.composition_stability_interval(td.COMPOSITION_WEIGHTS["verlet"]) == pytest.approx(2.0, rel=1e-6)
+    assert td.composition_stability_interval(td.COMPOSITION_WEIGHTS["verlet4"]) == pytest.approx(1.5734, rel=1e-4)
 
 
 def test_dof_subsets_chosen_and_equal_to_full_model():
