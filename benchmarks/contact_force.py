@@ -125,7 +125,6 @@ def run(quick: bool, parts, jpath, out):
         study("3d-linear-gap-fine", lambda g: pair_3d(g, lin, g / 6, res=res), [1e-5])
         study("3d-linear-contact", lambda h: pair_3d(0.0, lin, h, res=res), hc3)
         study("3d-sat-contact", lambda h: pair_3d(0.0, sat, h, res=res), hc3[:2])
-        study("3d-sat-gap", lambda g: pair_3d(g, sat, g / 2, res=res), [1e-4, 1e-5])
     return out
 
 

@@ -25,8 +25,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from magnetics.fem import PermanentMagnet, SoftMagnetic, solve_field  # noqa: E402
@@ -82,7 +80,7 @@ def run(quick):
             for res in axi_res:
                 pts += run_point(case, res * (2 if order == 1 else 1), order, methods)
                 log(pts[-1])
-    d3 = {2: [0.5, 0.7, 1.0, 1.4], 1: [0.7, 1.0, 1.4, 2.0]} if not quick else {2: [0.5, 0.7], 1: [0.7, 1.0]}
+    d3 = {2: [0.4, 0.5, 0.7, 1.0, 1.3], 1: [0.7, 1.0, 1.4]} if not quick else {2: [0.5, 0.7], 1: [0.7, 1.0]}
     for order in (2, 1):
         for res in d3[order]:
             pts += run_point("3d-two-cell", res, order, ("volume", "shell"))

@@ -36,9 +36,8 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from skfem import Basis, FacetBasis, BilinearForm, asm, condense, solve
+from skfem import Basis, BilinearForm, FacetBasis, asm
 from skfem.helpers import dot, grad
 
 MU0 = 4e-7 * math.pi

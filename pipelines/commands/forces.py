@@ -119,7 +119,7 @@ def contacts_of(scene, layout):
 
 def compute_forces(scene, laws, layout, opts, resolution: float | None = None, dimension: str | None = None):
     """One field solve and every force/load derived from it (plain dict)."""
-    from magnetics.fem import PermanentMagnet, SoftMagnetic, choose_model, solve_field
+    from magnetics.fem import SoftMagnetic, choose_model, solve_field
     from magnetics.forces import body_force, view_from_solution
     from magnetics.loads import contact_loads, support_loads
     from meshes.builders import build_mesh
