@@ -780,6 +780,9 @@ class _Forward:
         self.n_steps = (self.k0 + record.n_time - 1) * self.r
         self.integrator = integrator
         self.evaluations = 0
+        # record at the data's rate when the engine accepts it (its aliasing check wants the
+        # recorded Nyquist above the drive's content); otherwise every step, decimated here
+        self.record_every = self.r if 2.0 * f_max <= fs else 1
         if integrator in ("verlet", "rk4"):
             sysm = td.build_system(setup.network(1.0, self.offset), model=setup.model,
                                    drive_direction=setup.drive_direction, driver=self._driver(1.0, 1.0))
@@ -790,6 +793,7 @@ class _Forward:
                 self.r *= 2
                 self.dt = 1.0 / (fs * self.r)
             self.n_steps = (self.k0 + record.n_time - 1) * self.r
+            self.record_every = self.r if 2.0 * f_max <= fs else 1
 
     def _driver(self, F0, tau):
         if not self.first_bead_drive:
@@ -807,14 +811,14 @@ class _Forward:
         res = td.simulate(net, self.drive, duration=duration, model=setup.model, dt=self.dt,
                           integrator=self.integrator, drive_direction=setup.drive_direction,
                           driver=self._driver(F0, tau), damping_tau=tau, far_end=setup.far_end,
-                          record_every=1, record_beads=self.sim_beads, energy_tolerance=0.5)
+                          record_every=self.record_every, record_beads=self.sim_beads, energy_tolerance=0.5)
         self.evaluations += 1
         ds = res.dataset
         dofs = [str(d) for d in ds.dof.values]
         comp = self.record.component if self.record.component in dofs else dofs[0]
         var = "displacement" if self.record.quantity == "displacement" else "velocity"
-        y = np.asarray(ds[var].sel(dof=comp).values, dtype=float)  # (n_steps + 1, n_col)
-        idx = (self.k0 + np.arange(self.record.n_time)) * self.r
+        y = np.asarray(ds[var].sel(dof=comp).values, dtype=float)  # (n_steps / record_every + 1, n_col)
+        idx = (self.k0 + np.arange(self.record.n_time)) * (self.r // self.record_every)
         return y[idx]
 
 

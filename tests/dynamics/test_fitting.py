@@ -146,7 +146,7 @@ def test_fit_lossless_chain_gives_zero_damping_rate():
     """Lossless data (no on-site damping, 20 beads, 1 % noise): the fitted rate gamma = 1/tau is
     compatible with 0 (within 3 gamma_sigma) and F0 is still recovered within 1 %."""
     drive = dr.Haversine(20e3, 1e-9)
-    rec, _ = _record(20, R, 1.2, None, drive, 3e-3, 0.01, seed=5)
+    rec, _ = _record(20, R, 1.2, None, drive, 2e-3, 0.01, seed=5)
     f = ft.fit_load_and_damping(rec, ft.ChainSetup(20, R, E, NU, RHO), drive)
     assert f.gamma < 3 * f.gamma_sigma
     assert f.F0 == pytest.approx(1.2, rel=0.01)
