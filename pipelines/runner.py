@@ -391,7 +391,11 @@ def run(scene, out, *, base_dir=None, progress: bool = True, cache: StageCache |
                 from .analysis_stage import run_analysis
                 step("analysis")
                 t0 = time.perf_counter()
-                summary["analysis"] = run_analysis(ds, scene["analysis"], tmp, summary=sim_summary)
+                ana = run_analysis(ds, scene["analysis"], tmp, summary=sim_summary)
+                summary["analysis"] = ana
+                # the headline numbers sit where `magran simulate` puts them: in the run summary
+                summary["summary"].update({k: v for k, v in (ana or {}).items()
+                                           if k in ("h2_minima_sites", "h2_minima_predicted", "group_velocity_m_s")})
                 done("analysis", t0)
         summary["timings_s"] = timings
         summary["cache"] = {"hits": cache.hits, "misses": cache.misses, "directory": str(cache.directory)}
