@@ -192,6 +192,39 @@ class ChainRecord:
         return cls(np.asarray(da.values, dtype=float), 1.0 / dt[0], beads, spacing_m, quantity, float(t[0]), component)
 
 
+def as_chain_record(data, *, sampling_rate_hz: float | None = None, spacing_m: float | None = None,
+                    beads=None, quantity: str = "displacement", t0_s: float = 0.0, component: str = "ux",
+                    variable: str | None = None) -> ChainRecord:
+    """A :class:`ChainRecord` from a record, an xarray Dataset (engine output) or an array.
+
+    Parameters
+    ----------
+    data : ChainRecord | xarray.Dataset | (n_time, n_bead) array
+        For an array, ``sampling_rate_hz`` (Hz) and ``spacing_m`` (m) are required; columns
+        are beads 0, 1, ... unless ``beads`` says otherwise.
+    quantity, t0_s, component
+        For arrays: what the columns hold, the time of the first sample (s), the component.
+    variable
+        For datasets: ``displacement`` (default) or ``velocity``.
+    """
+    if isinstance(data, ChainRecord):
+        return data
+    try:
+        import xarray as xr
+        if isinstance(data, xr.Dataset):
+            rec = ChainRecord.from_dataset(data, variable=variable, component=component, spacing_m=spacing_m)
+            return rec if beads is None else rec.select(beads)
+    except ImportError:  # pragma: no cover - xarray is a dependency
+        pass
+    arr = np.asarray(data, dtype=float)
+    if sampling_rate_hz is None or spacing_m is None:
+        raise IllPosedFitError("data: an array record needs sampling_rate_hz (Hz) and spacing_m (m)")
+    if arr.ndim != 2:
+        raise IllPosedFitError(f"data: expected a 2-D array (n_time, n_bead), got shape {arr.shape}")
+    b = np.arange(arr.shape[1]) if beads is None else np.asarray(beads)
+    return ChainRecord(arr, float(sampling_rate_hz), b, float(spacing_m), quantity, float(t0_s), component)
+
+
 def _spacing_from_dataset(ds, beads) -> float:
     if "bead_position" in ds.data_vars and beads.size >= 2:
         pos = np.asarray(ds["bead_position"].values, dtype=float)
@@ -463,14 +496,16 @@ def _load_from_group_velocity(setup: ChainSetup, f_hz: float, v_g: float, compon
                         xtol=1e-6 * grid[i], rtol=1e-8))
 
 
-def time_of_flight_guess(record: ChainRecord, setup: ChainSetup, *, carrier_hz: float | None = None,
-                         relative_bandwidth: float = 0.25, min_beads: int = 3) -> FirstGuess:
+def time_of_flight_guess(record, setup: ChainSetup, *, carrier_hz: float | None = None,
+                         relative_bandwidth: float = 0.25, min_beads: int = 3,
+                         sampling_rate_hz: float | None = None, spacing_m: float | None = None) -> FirstGuess:
     """First guess of F0 and tau from the time of flight and the decay of a narrow-band packet.
 
     Parameters
     ----------
-    record : ChainRecord
-        Recorded chain response (displacement or velocity along the drive).
+    record : ChainRecord, xarray.Dataset or (n_time, n_bead) array
+        Recorded chain response (displacement or velocity along the drive); an array needs
+        ``sampling_rate_hz`` (its columns are beads 0, 1, ..., spacing 2R of ``setup``).
     setup : ChainSetup
         Known bead geometry, material and substrate.
     carrier_hz : float, optional
@@ -501,6 +536,8 @@ def time_of_flight_guess(record: ChainRecord, setup: ChainSetup, *, carrier_hz: 
     packet energy E_n = int v_n^2 dt over the incident window is unaffected by dispersion and
     decays as exp(-gamma s x / v_g), s = translational kinetic-energy share of the mode.
     """
+    record = as_chain_record(record, sampling_rate_hz=sampling_rate_hz,
+                             spacing_m=setup.spacing if spacing_m is None else spacing_m)
     min_beads = max(int(min_beads), 3)
     beads_all = record.beads[record.beads >= 1]  # the driven bead has its own coupling and damping
     if beads_all.size < min_beads:
@@ -826,13 +863,16 @@ def fit_load_and_damping(record: ChainRecord, setup: ChainSetup, drive, *, guess
                          F0_guess: float | None = None, tau_guess: float | None = None, fit_scale: bool = False,
                          beads=None, t_max_s: float | None = None, integrator: str = "auto",
                          staged: bool = True, carrier_hz: float | None = None, max_evaluations: int = 200,
+                         sampling_rate_hz: float | None = None, spacing_m: float | None = None,
                          ) -> LoadDampingFit:
     """Bead-bead load F0 and damping time tau by least squares on the time-domain model.
 
     Parameters
     ----------
-    record : ChainRecord
-        Measured response (n_time, n_bead); the component along the drive.
+    record : ChainRecord, xarray.Dataset or (n_time, n_bead) array
+        Measured response; the component along the drive. An array needs ``sampling_rate_hz``
+        (Hz; columns = beads 0, 1, ..., spacing 2R of ``setup`` unless ``spacing_m``), its first
+        sample at t = 0 of the drive's clock.
     setup : ChainSetup
         Known chain parameters (geometry, material, substrate, driver, far end, model).
     drive : dynamics.drives drive, or "first-bead"
@@ -877,6 +917,8 @@ def fit_load_and_damping(record: ChainRecord, setup: ChainSetup, drive, *, guess
     (end conditions, actuator coupling, disorder of F0) are not in it (see docs/fitting.md).
     """
     t_start = _time.perf_counter()
+    record = as_chain_record(record, sampling_rate_hz=sampling_rate_hz,
+                             spacing_m=setup.spacing if spacing_m is None else spacing_m)
     rec = record.select(beads, t_max_s) if (beads is not None or t_max_s is not None) else record
     if rec.beads.size < 2 and not isinstance(drive, str):
         raise IllPosedFitError(f"data: {rec.beads.size} bead(s); F0 and tau need the response of at least 2 beads "

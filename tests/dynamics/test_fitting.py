@@ -169,6 +169,20 @@ def test_fit_coupled_chain_sagittal_model():
     assert abs(f.tau - 2e-3) < 3 * f.tau_sigma and f.tau == pytest.approx(2e-3, rel=0.03)
 
 
+def test_fit_plain_array_input():
+    """A bare (n_time, n_bead) array + sampling rate (spacing from the setup) gives the same answer
+    as the engine's Dataset; noise-free Verlet data: F0 within 1e-3 and tau within 1e-3 (the
+    Verlet phase error at dt = 0.5 us is ~1e-4 on F0)."""
+    drive = dr.Haversine(20e3, 1e-9)
+    res = td.simulate(hertz_chain(20, R, E, NU, RHO, 1.2), drive, duration=2e-3, damping_tau=2e-3, dt=0.5e-6,
+                      record_every=20)
+    setup = ft.ChainSetup(20, R, E, NU, RHO)
+    f = ft.fit_load_and_damping(res.dataset.displacement.values[:, :, 0], setup, drive, sampling_rate_hz=1e5)
+    assert f.F0 == pytest.approx(1.2, rel=1e-3) and f.tau == pytest.approx(2e-3, rel=1e-3)
+    with pytest.raises(ft.IllPosedFitError, match="sampling_rate_hz"):
+        ft.fit_load_and_damping(res.dataset.displacement.values[:, :, 0], setup, drive)
+
+
 # --- ill-posed input -----------------------------------------------------------------------
 def test_too_few_beads(chain38):
     rec, _, drive, setup = chain38
