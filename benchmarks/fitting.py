@@ -81,11 +81,67 @@ def band_edge_accuracy():
     return rows
 
 
+def plot(out: dict) -> None:
+    """The 2 x 2 chart of benchmarks/results/fitting.png from the result dict."""
+    calib, summary, sweep, cost = out["calibration"], out["calibration_summary"], out["noise_sweep"], out["cost"]
+    F = np.array([c["F0"] for c in calib])
+    Fs = np.array([c["F0_sigma"] for c in calib])
+    T = np.array([c["tau"] for c in calib])
+    Ts = np.array([c["tau_sigma"] for c in calib])
+    zF, zT = (F - F0_TRUE) / Fs, (T - TAU_TRUE) / Ts
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 2, figsize=(11, 8), dpi=110)
+    z = np.linspace(-3.5, 3.5, 200)
+    for a, zz, name in ((ax[0, 0], zF, "F0"), (ax[0, 1], zT, "tau")):
+        a.hist(zz, bins=np.linspace(-3.5, 3.5, 15), density=True, color="C0", alpha=0.6,
+               label=f"{len(zz)} noise realisations (2 %)")
+        a.plot(z, np.exp(-z**2 / 2) / np.sqrt(2 * np.pi), "k-", label="N(0, 1): stated sigma exact")
+        a.set_xlabel(f"({name}_fit - {name}_true) / stated sigma")
+        a.set_ylabel("density")
+        a.set_title(f"{name}: spread / stated sigma = {summary[name + '_std_over_sigma']:.2f}", fontsize=10)
+        a.legend(fontsize=8)
+    lv = [s["noise"] * 100 for s in sweep]
+    a = ax[1, 0]
+    a.loglog(lv, [s["F0_error"] for s in sweep], "o-", color="C0", label="F0 error")
+    a.loglog(lv, [s["F0_rel_sigma"] for s in sweep], "o--", color="C0", alpha=0.5, label="F0 stated sigma")
+    a.loglog(lv, [s["tau_error"] for s in sweep], "s-", color="C3", label="tau error")
+    a.loglog(lv, [s["tau_rel_sigma"] for s in sweep], "s--", color="C3", alpha=0.5, label="tau stated sigma")
+    a.set_xlabel("noise (% of peak displacement, white)")
+    a.set_ylabel("relative error / relative sigma")
+    a.set_title("accuracy versus noise (one realisation each)", fontsize=10)
+    a.grid(alpha=0.3, which="both")
+    a.legend(fontsize=8)
+    a = ax[1, 1]
+    names = ["least squares\nexact propagator", "least squares\nVerlet", "Nelder-Mead\nVerlet"]
+    secs = [cost["lsq_exact"]["seconds"], cost["lsq_verlet"]["seconds"], cost["nelder_mead_verlet"]["seconds"]]
+    evs = [cost["lsq_exact"]["evaluations"], cost["lsq_verlet"]["evaluations"], cost["nelder_mead_verlet"]["evaluations"]]
+    bars = a.bar(names, secs, color=["C2", "C1", "C7"])
+    for b, n in zip(bars, evs):
+        a.text(b.get_x() + b.get_width() / 2, b.get_height(), f"{n} runs", ha="center", va="bottom", fontsize=8)
+    a.set_ylabel("wall time of the fit (s)")
+    runs = cost["nelder_mead_verlet"]["evaluations"] / cost["lsq_verlet"]["evaluations"]
+    a.set_title(f"one record, same Verlet model: least squares needs {runs:.1f}x fewer runs than\n"
+                f"Nelder-Mead; the exact propagator (no time-step bias) takes "
+                f"{cost['exact_over_verlet_time']:.1f}x Verlet's time", fontsize=9)
+    fig.suptitle("magran fit: 38-bead free chain, F0 = 1.8 N, tau = 2.4 ms (synthetic, Verlet data, exact-model fit)")
+    fig.tight_layout()
+    fig.savefig(OUT / "fitting.png")
+    plt.close(fig)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--realisations", type=int, default=12)
+    ap.add_argument("--plot-only", action="store_true", help="redraw the chart from results/fitting.json")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.plot_only:
+        plot(json.loads((OUT / "fitting.json").read_text()))
+        return
     rec0, drive = clean_record()
     setup = ft.ChainSetup(38, R, E, NU, RHO)
     # 1. calibration at 2 % noise
@@ -153,46 +209,7 @@ def main():
            "band_edge": edges, "band_edge_max_relative_error": max(e["relative_error"] for e in edges)}
     (OUT / "fitting.json").write_text(json.dumps(out, indent=1) + "\n")
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(2, 2, figsize=(11, 8), dpi=110)
-    z = np.linspace(-3.5, 3.5, 200)
-    for a, zz, name in ((ax[0, 0], zF, "F0"), (ax[0, 1], zT, "tau")):
-        a.hist(zz, bins=np.linspace(-3.5, 3.5, 15), density=True, color="C0", alpha=0.6,
-               label=f"{len(zz)} noise realisations (2 %)")
-        a.plot(z, np.exp(-z**2 / 2) / np.sqrt(2 * np.pi), "k-", label="N(0, 1): stated sigma exact")
-        a.set_xlabel(f"({name}_fit - {name}_true) / stated sigma")
-        a.set_ylabel("density")
-        a.set_title(f"{name}: spread / stated sigma = {summary[name + '_std_over_sigma']:.2f}", fontsize=10)
-        a.legend(fontsize=8)
-    lv = [s["noise"] * 100 for s in sweep]
-    a = ax[1, 0]
-    a.loglog(lv, [s["F0_error"] for s in sweep], "o-", color="C0", label="F0 error")
-    a.loglog(lv, [s["F0_rel_sigma"] for s in sweep], "o--", color="C0", alpha=0.5, label="F0 stated sigma")
-    a.loglog(lv, [s["tau_error"] for s in sweep], "s-", color="C3", label="tau error")
-    a.loglog(lv, [s["tau_rel_sigma"] for s in sweep], "s--", color="C3", alpha=0.5, label="tau stated sigma")
-    a.set_xlabel("noise (% of peak displacement, white)")
-    a.set_ylabel("relative error / relative sigma")
-    a.set_title("accuracy versus noise (one realisation each)", fontsize=10)
-    a.grid(alpha=0.3, which="both")
-    a.legend(fontsize=8)
-    a = ax[1, 1]
-    names = ["least squares\nexact propagator", "least squares\nVerlet", "Nelder-Mead\nVerlet"]
-    secs = [cost["lsq_exact"]["seconds"], cost["lsq_verlet"]["seconds"], cost["nelder_mead_verlet"]["seconds"]]
-    evs = [cost["lsq_exact"]["evaluations"], cost["lsq_verlet"]["evaluations"], cost["nelder_mead_verlet"]["evaluations"]]
-    bars = a.bar(names, secs, color=["C2", "C1", "C7"])
-    for b, n in zip(bars, evs):
-        a.text(b.get_x() + b.get_width() / 2, b.get_height(), f"{n} runs", ha="center", va="bottom", fontsize=8)
-    a.set_ylabel("wall time of the fit (s)")
-    a.set_title(f"one record: least squares {cost['speedup_same_model']:.1f}x faster than Nelder-Mead on the same "
-                f"Verlet model\n(exact propagator: no time-step bias, {cost['exact_over_verlet_time']:.1f}x the time of Verlet)",
-                fontsize=9)
-    fig.suptitle("magran fit: 38-bead free chain, F0 = 1.8 N, tau = 2.4 ms (synthetic, Verlet data, exact-model fit)")
-    fig.tight_layout()
-    fig.savefig(OUT / "fitting.png")
+    plot(out)
     print("wrote", OUT / "fitting.json", OUT / "fitting.png")
 
 
