@@ -69,6 +69,8 @@ def add_arguments(p) -> None:
     f.add_argument("--quantity", default=None, choices=list(ft.QUANTITIES), help="what the record holds (default displacement)")
     f.add_argument("--component", default="ux", help="recorded component along the drive (default ux)")
     f.add_argument("--fit-scale", action="store_true", help="also fit an amplitude factor of the drive (unknown calibration)")
+    f.add_argument("--model", default="linear", choices=list(td.MODELS),
+                   help="time-domain model of the fit (default linear: exact propagator; nonlinear/fpu use Verlet)")
     f.add_argument("--t-max", default=None, help="fit samples up to this time, s")
     f.add_argument("--carrier", default=None, help="carrier of the time-of-flight band, Hz (default: from the spectrum)")
     f.add_argument("--F0-guess", dest="F0_guess", type=float, default=None, help="start value for F0, N (skips the time-of-flight guess with --tau-guess)")
@@ -230,6 +232,8 @@ def _time_domain_mode(args):
     else:
         raise ValueError(f"DATA {str(path)!r}: unknown format {suffix!r}; give a NetCDF (.nc) or CSV (.csv) file")
     par, lay = meta["parameters"], meta["layout"]
+    if lay.get("kind", "chain") != "chain":
+        raise ValueError(f"DATA {str(path)!r}: layout kind {lay.get('kind')!r}; magran fit models a straight chain only")
     # chain
     if args.diameter is not None:
         D = _positive(parse_quantity(args.diameter, "length", key="--diameter"), "diameter", "m")
@@ -259,7 +263,7 @@ def _time_domain_mode(args):
                        tau_g_shear=dpar.get("tau_g_shear", td.TAU_G_SHEAR) if dpar else td.TAU_G_SHEAR)
     far_end = args.far_end or par.get("far_end") or "free"
     setup = ft.ChainSetup(int(n_beads), D / 2, mat.E, mat.nu, mat.rho, F=F, E_substrate=sub.E, nu_substrate=sub.nu,
-                          torsion=args.torsion, driver=driver, far_end=far_end, drive_direction="x")
+                          torsion=args.torsion, driver=driver, far_end=far_end, drive_direction="x", model=args.model)
     # drive
     drive, drive_src = _drive(args, par, meta)
     beads = _parse_beads(args.beads, rec.beads)

@@ -199,6 +199,13 @@ def test_no_detectable_arrival_in_pure_noise(chain38):
         ft.time_of_flight_guess(noise, setup)
 
 
+def test_non_convergence_raises_arithmetic_error(chain38):
+    """A fit stopped by its evaluation cap is a numerical failure (ArithmeticError), not a result."""
+    rec, _, drive, setup = chain38
+    with pytest.raises(ft.FitConvergenceError, match="did not converge"):
+        ft.fit_load_and_damping(rec, setup, drive, F0_guess=1.0, tau_guess=1e-3, max_evaluations=2, staged=False)
+
+
 def test_bad_records_and_setups(chain38):
     rec, _, drive, setup = chain38
     with pytest.raises(ft.IllPosedFitError, match="n_beads"):
