@@ -84,6 +84,9 @@ class ChainRecord:
         Time of the first sample, s, on the clock of the drive (drive starts at its ``start``).
     component : str
         Name of the component (e.g. "ux"), for labels.
+    engine : dict, optional
+        How a simulated record was made (``integrator``, ``dt``, ``record_every`` from the
+        engine's attributes); lets the fit reproduce that run exactly (``integrator="auto"``).
     """
 
     values: np.ndarray
@@ -93,6 +96,7 @@ class ChainRecord:
     quantity: str = "displacement"
     t0_s: float = 0.0
     component: str = "ux"
+    engine: dict | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         v = np.asarray(self.values, dtype=float)
@@ -189,7 +193,12 @@ class ChainRecord:
         if spacing_m is None:
             spacing_m = _spacing_from_dataset(ds, beads)
         quantity = variable if variable in QUANTITIES else "displacement"
-        return cls(np.asarray(da.values, dtype=float), 1.0 / dt[0], beads, spacing_m, quantity, float(t[0]), component)
+        engine = None
+        if all(k in ds.attrs for k in ("integrator", "dt", "record_every")):
+            engine = {"integrator": str(ds.attrs["integrator"]), "dt": float(ds.attrs["dt"]),
+                      "record_every": int(ds.attrs["record_every"])}
+        return cls(np.asarray(da.values, dtype=float), 1.0 / dt[0], beads, spacing_m, quantity, float(t[0]), component,
+                   engine)
 
 
 def as_chain_record(data, *, sampling_rate_hz: float | None = None, spacing_m: float | None = None,
@@ -801,6 +810,14 @@ class _Forward:
         self.sim_beads = record.beads[self.cols] - self.offset
         f_max = float(self.drive.max_frequency)
         n_dof_est = (setup.n_beads - self.offset) * (1 if not setup.coupled else 3)
+        eng = record.engine if not self.first_bead_drive else None
+        self.matched = False
+        if (integrator == "auto" and eng and eng.get("integrator") in ("verlet", "rk4")
+                and abs(eng["dt"] * eng["record_every"] * fs - 1.0) < 1e-9):
+            # a simulated record: rerun the engine as it was run (same scheme and step), so the
+            # fit recovers its parameters without the scheme's own phase error
+            integrator = eng["integrator"]
+            self.matched = True
         if integrator == "auto":
             integrator = "exact" if (setup.model == "linear" and n_dof_est <= 600) else "verlet"
         if integrator not in ("exact", "verlet", "rk4"):
@@ -813,6 +830,8 @@ class _Forward:
         # benchmark); an explicit scheme needs ~20 for its own phase error (< 1e-4)
         per_period = 4.0 if integrator == "exact" else 20.0
         self.r = max(1, int(math.ceil(per_period * f_max / fs))) if f_max > 0 else 1
+        if self.matched:
+            self.r = int(eng["record_every"])
         self.dt = 1.0 / (fs * self.r)
         self.n_steps = (self.k0 + record.n_time - 1) * self.r
         self.integrator = integrator
@@ -820,7 +839,7 @@ class _Forward:
         # record at the data's rate when the engine accepts it (its aliasing check wants the
         # recorded Nyquist above the drive's content); otherwise every step, decimated here
         self.record_every = self.r if 2.0 * f_max <= fs else 1
-        if integrator in ("verlet", "rk4"):
+        if integrator in ("verlet", "rk4") and not self.matched:
             sysm = td.build_system(setup.network(1.0, self.offset), model=setup.model,
                                    drive_direction=setup.drive_direction, driver=self._driver(1.0, 1.0))
             # stiffness grows like F0^(1/3): keep a margin for loads up to 100x
@@ -891,7 +910,9 @@ def fit_load_and_damping(record: ChainRecord, setup: ChainSetup, drive, *, guess
     t_max_s : float, optional
         Use samples up to this time only.
     integrator : {"auto", "exact", "verlet", "rk4"}
-        "auto": the exact matrix-exponential propagator for linear models up to 600 DOFs.
+        "auto": a record that says how the engine made it (``ChainRecord.engine``, from a
+        Dataset's attributes) is refitted with the same scheme and step; otherwise the exact
+        matrix-exponential propagator for linear models up to 600 DOFs (Verlet beyond).
     staged : bool
         First fit the samples before the front returns from the far end (a narrower basin of
         attraction is needed once the reflections enter), then the whole record.
@@ -1031,7 +1052,8 @@ def fit_load_and_damping(record: ChainRecord, setup: ChainSetup, drive, *, guess
     fitted[:, fwd.cols] = fitted_cols
     resid_rel = float(np.sqrt(np.mean((fitted_cols - data) ** 2)) / data_rms)
     method = (f"time of flight + energy decay first guess, then least squares (scipy trf) on the {setup.model} time-domain "
-              f"model ({fwd.integrator} integrator, {'first recorded bead imposed' if fwd.first_bead_drive else 'known drive'}"
+              f"model ({fwd.integrator} integrator{' at the step of the run that made the record' if fwd.matched else ''}, "
+              f"{'first recorded bead imposed' if fwd.first_bead_drive else 'known drive'}"
               f"{', amplitude factor fitted' if fit_scale else ''}); covariance s^2 (J^T J)^-1")
     return LoadDampingFit(F0=F0, F0_sigma=float(F0_sigma), tau=tau_v, tau_sigma=float(tau_sigma), gamma=float(gamma),
                           gamma_sigma=float(gamma_sigma), scale=float(sc) if fit_scale else None,

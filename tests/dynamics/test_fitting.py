@@ -35,7 +35,8 @@ def _record(n, radius, F0, tau, drive, duration, noise_rel, seed, record_every=2
     rng = np.random.default_rng(seed)
     sigma = noise_rel * np.abs(rec.values).max()
     noisy = scale * rec.values + sigma * scale * rng.standard_normal(rec.values.shape)
-    return replace(rec, values=noisy), sigma * abs(scale)
+    # engine=None: fit with the exact propagator, not a rerun of the generating Verlet scheme
+    return replace(rec, values=noisy, engine=None), sigma * abs(scale)
 
 
 @pytest.fixture(scope="module")
@@ -163,10 +164,21 @@ def test_fit_coupled_chain_sagittal_model():
     assert res.summary["dofs"] == "sagittal"
     rec = ft.ChainRecord.from_dataset(res.dataset, component="ux")
     rng = np.random.default_rng(2)
-    rec = replace(rec, values=rec.values + 0.01 * np.abs(rec.values).max() * rng.standard_normal(rec.values.shape))
+    rec = replace(rec, values=rec.values + 0.01 * np.abs(rec.values).max() * rng.standard_normal(rec.values.shape),
+                  engine=None)
     f = ft.fit_load_and_damping(rec, setup, drive, F0_guess=2.1, tau_guess=2.6e-3)
     assert abs(f.F0 - 3.0) < 3 * f.F0_sigma and f.F0 == pytest.approx(3.0, rel=0.01)
     assert abs(f.tau - 2e-3) < 3 * f.tau_sigma and f.tau == pytest.approx(2e-3, rel=0.03)
+
+
+def test_fit_reruns_the_engine_that_made_the_record():
+    """A Dataset from the engine carries its scheme and step: integrator='auto' then reruns the same
+    Verlet run, so noise-free data give back F0 and tau to round-off (rtol 1e-9)."""
+    drive = dr.Haversine(20e3, 1e-9)
+    res = td.simulate(hertz_chain(12, R, E, NU, RHO, 2.2), drive, duration=1.5e-3, damping_tau=1.7e-3, record_every=8)
+    f = ft.fit_load_and_damping(res.dataset, ft.ChainSetup(12, R, E, NU, RHO), drive, F0_guess=2.0, tau_guess=2e-3)
+    assert "at the step of the run that made the record" in f.method
+    assert f.F0 == pytest.approx(2.2, rel=1e-9) and f.tau == pytest.approx(1.7e-3, rel=1e-9)
 
 
 def test_fit_plain_array_input():

@@ -1,9 +1,10 @@
 """`magran fit`: both modes end to end, file formats, output files, bad input.
 
 Synthetic truth: a 38-bead free chain (F0 = 1.8 N, tau = 2.4 ms, thesis §2.4.3) simulated by
-the scene pipeline with velocity Verlet at dt = 0.5 us, plus 2 % white noise; the fit uses the
-exact propagator (a different integrator). Band-edge reference: SPEC §7 (1870 Hz <-> 2.36e6 N/m,
-2 %).
+the scene pipeline with velocity Verlet at dt = 0.5 us, plus 2 % white noise. The NetCDF carries
+the engine's scheme and step, so the fit reruns that Verlet; the CSV does not, and is fitted with
+the exact propagator (a different integrator). Band-edge reference: SPEC §7 (1870 Hz <->
+2.36e6 N/m, 2 %).
 """
 import json
 
