@@ -36,7 +36,8 @@ def clean_record():
     net = hertz_chain(38, R, E, NU, RHO, F0_TRUE)
     drive = dr.Haversine(20e3, 1e-9)
     res = td.simulate(net, drive, duration=4e-3, damping_tau=TAU_TRUE, integrator="verlet", dt=0.5e-6, record_every=20)
-    return ft.ChainRecord.from_dataset(res.dataset), drive
+    # engine=None: fit with the exact propagator rather than rerunning the generating Verlet
+    return replace(ft.ChainRecord.from_dataset(res.dataset), engine=None), drive
 
 
 def noisy(rec, level, seed):

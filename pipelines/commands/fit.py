@@ -69,6 +69,9 @@ def add_arguments(p) -> None:
     f.add_argument("--quantity", default=None, choices=list(ft.QUANTITIES), help="what the record holds (default displacement)")
     f.add_argument("--component", default="ux", help="recorded component along the drive (default ux)")
     f.add_argument("--fit-scale", action="store_true", help="also fit an amplitude factor of the drive (unknown calibration)")
+    f.add_argument("--integrator", default="auto", choices=["auto", "exact", "verlet", "rk4"],
+                   help="forward-model integrator (default auto: the NetCDF's own scheme and step if it has them, "
+                        "else the exact propagator)")
     f.add_argument("--model", default="linear", choices=list(td.MODELS),
                    help="time-domain model of the fit (default linear: exact propagator; nonlinear/fpu use Verlet)")
     f.add_argument("--t-max", default=None, help="fit samples up to this time, s")
@@ -273,7 +276,7 @@ def _time_domain_mode(args):
     if args.tau_guess is not None:
         tau_guess = math.inf if str(args.tau_guess).strip().lower() in ("inf", "none") else _q(args.tau_guess, "time", "--tau-guess")
     res = ft.fit_load_and_damping(rec, setup, drive, F0_guess=args.F0_guess, tau_guess=tau_guess, fit_scale=args.fit_scale,
-                                  beads=beads, t_max_s=t_max, carrier_hz=carrier)
+                                  beads=beads, t_max_s=t_max, carrier_hz=carrier, integrator=args.integrator)
     d = res.as_dict()
     d.update(data=str(path), n_beads=int(n_beads), diameter=D, material=mat.name, substrate_load=F, far_end=far_end,
              drive=drive_src, recorded_beads=rec.beads.tolist(), quantity=rec.quantity, component=rec.component,
