@@ -16,6 +16,8 @@ moves by more than ``tolerance`` x the largest force the command fails (exit 2,
     refine = 1.5               # resolution factor of the check
     contact_refinement = 32    # h_body / h_contact at contact points and narrow gaps (meshes.builders)
     gravity = false            # add m g to the support loads (density from the bead material, default 440C)
+    infinite = false           # also report F0_infinite (two-cell shrinking-gap protocol, chain layouts)
+    infinite_gaps = ["100 um", "10 um", "1 um", 0]   # the protocol's gaps (last two must agree)
 
 Beads may carry ``bh = "440C"`` (built-in saturating curve), ``bh = "path.csv"`` (H in A/m, B in
 T; relative to the scene file) or ``bh = {law = "arctan", mu_initial = 700, J_sat = 1.4}``
@@ -34,7 +36,8 @@ import numpy as np
 NAME = "forces"
 HELP = "magnetic forces on magnets and beads, support loads F_i and bead-bead loads F0 (Maxwell stress, converged)"
 
-FORCES_KEYS = ("method", "tolerance", "check", "refine", "contact_refinement", "gravity")
+FORCES_KEYS = ("method", "tolerance", "check", "refine", "contact_refinement", "gravity", "infinite", "infinite_gaps")
+DEFAULT_INFINITE_GAPS = (1e-4, 1e-5, 1e-6, 0.0)
 
 
 def add_arguments(parser) -> None:
@@ -66,8 +69,18 @@ def _forces_options(doc, args):
     gravity = sec.get("gravity", False)
     if not isinstance(gravity, bool):
         raise ValueError(f"forces.gravity = {gravity!r}: must be true or false")
+    infinite = sec.get("infinite", False)
+    if not isinstance(infinite, bool):
+        raise ValueError(f"forces.infinite = {infinite!r}: must be true or false")
+    from pipelines.quantities import parse_quantity
+    gaps = sec.get("infinite_gaps", list(DEFAULT_INFINITE_GAPS))
+    if not isinstance(gaps, list) or len(gaps) < 2:
+        raise ValueError(f"forces.infinite_gaps = {gaps!r}: give at least two bead gaps, decreasing (e.g. [\"10 um\", \"1 um\", 0])")
+    gaps = [parse_quantity(g, "length", key=f"forces.infinite_gaps[{k}]") for k, g in enumerate(gaps)]
+    if any(g < 0 for g in gaps) or any(b >= a for a, b in zip(gaps, gaps[1:])):
+        raise ValueError(f"forces.infinite_gaps = {gaps!r}: gaps must be >= 0 and strictly decreasing")
     return {"method": method, "tolerance": tol, "refine": refine, "contact_refinement": cref, "check": check,
-            "gravity": gravity}
+            "gravity": gravity, "infinite": infinite, "infinite_gaps": gaps}
 
 
 def prepare_scene(doc: dict, base_dir: Path):
@@ -175,6 +188,43 @@ def compute_forces(scene, laws, layout, opts, resolution: float | None = None, d
     }
 
 
+def infinite_chain_F0(doc, base_dir, opts, resolution, dimension):
+    """F0 of the infinite chain by the thesis' two-cell shrinking-gap protocol.
+
+    Two cells of the scene's chain layout (same templates) are brought together through the
+    gaps ``opts["infinite_gaps"]`` (last usually 0 = touching); F0 is the pull between them. The
+    protocol has converged when the last two gaps give F0 within ``tolerance``; otherwise (e.g.
+    a linear mu_r, whose F0 grows without bound as the gap closes) ForceNotConvergedError.
+    """
+    from magnetics.forces import ForceNotConvergedError
+
+    lay = doc.get("layout")
+    if not isinstance(lay, dict) or lay.get("kind", "chain") != "chain":
+        raise ValueError("forces.infinite = true needs a [layout] with kind = \"chain\" (the two-cell protocol)")
+    seq = []
+    for gap in opts["infinite_gaps"]:
+        d = dict(doc)
+        d["layout"] = dict(lay, count=2, bead_gap=gap)
+        d.pop("magnets", None)
+        d.pop("beads", None)
+        scene, laws, layout = prepare_scene(d, base_dir)
+        o = dict(opts)
+        if gap > 0:
+            from meshes.geometry import Sphere
+            L = min(b.radius if isinstance(b, Sphere) else b.min_dimension for b in scene.bodies)
+            h_body = L / (4.0 * resolution)
+            o["contact_refinement"] = max(opts["contact_refinement"], h_body / (0.5 * gap))
+        r = compute_forces(scene, laws, layout, o, resolution, dimension)
+        seq.append({"gap": gap, "F0": r["contacts"][0]["F0"], "seconds": r["seconds"]})
+    a, b = seq[-2]["F0"], seq[-1]["F0"]
+    if not abs(a - b) <= opts["tolerance"] * max(abs(a), abs(b)):
+        raise ForceNotConvergedError(
+            f"two-cell F0 did not converge as the gap closes: {a:.4g} N at gap {seq[-2]['gap']:.3g} m, "
+            f"{b:.4g} N at gap {seq[-1]['gap']:.3g} m (tolerance {opts['tolerance']:g}); a linear mu_r has no "
+            "finite contact limit -- use bh = \"440C\"")
+    return {"F0_infinite": b, "F0_infinite_protocol": {"method": "two-cell shrinking gap", "sequence": seq}}
+
+
 def _vector_of(result):
     v = [f for b in result["bodies"] for f in b["force"]]
     v += [c["F0"] for c in result["contacts"]]
@@ -214,6 +264,8 @@ def run(args) -> int:
                 "use bh = \"440C\" or a bead_gap")
         result = fine  # report the finer, verified numbers
     result["check"] = check
+    if opts["infinite"]:
+        result.update(infinite_chain_F0(doc, path.parent, opts, res0, args.dimension))
     result["seconds"] = time.perf_counter() - t0
     if args.json:
         json.dump(result, sys.stdout, indent=1)
@@ -246,3 +298,6 @@ def _print_table(r):
         out.write(f"bead {s['index']}: F_support = {s['F_support']:.5g}\n")
     for c in r["contacts"]:
         out.write(f"contact ({c['i']}, {c['j']}): F0 = {c['F0']:.5g}\n")
+    if "F0_infinite" in r:
+        seq = ", ".join(f"{s['F0']:.4g} N @ {s['gap'] * 1e6:.3g} um" for s in r["F0_infinite_protocol"]["sequence"])
+        out.write(f"infinite chain (two-cell shrinking gap): F0 = {r['F0_infinite']:.5g} ({seq})\n")

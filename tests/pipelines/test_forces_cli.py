@@ -99,3 +99,39 @@ def test_bad_input_one_line_exit_2(tmp_path, capsys, snippet, match):
     assert main(["forces", scene]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and match in err, err
+
+
+def test_infinite_chain_two_cell_protocol_planar(tmp_path, capsys):
+    """Two-cell shrinking-gap protocol (thesis §1.7.2) on the cheap planar model: with the 440C
+    curve F0 has a finite contact limit (1 um and touching agree within 3 %); with a linear
+    mu_r = 700 the protocol reports non-convergence (F0 keeps growing as the gap closes)."""
+    body = """
+    [model]
+    dimension = "planar"
+    resolution = 1
+    [layout]
+    kind = "chain"
+    count = 2
+    diameter = "15.875 mm"
+    magnet_gap = "contact"
+    bead_gap = "1 mm"
+    [layout.magnet]
+    shape = "rectangle"
+    size = ["4 mm", "10 mm"]
+    remanence = "1.32 T"
+    [layout.bead]
+    {mat}
+    [forces]
+    infinite = true
+    infinite_gaps = ["10 um", "1 um", 0]
+    tolerance = 0.03
+    """
+    sat = _write(tmp_path, body.format(mat='bh = "440C"'), "sat.toml")
+    assert main(["forces", sat, "--json", "--no-check"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    seq = out["F0_infinite_protocol"]["sequence"]
+    assert [s["gap"] for s in seq] == pytest.approx([1e-5, 1e-6, 0.0])
+    assert out["F0_infinite"] == seq[-1]["F0"] > out["contacts"][0]["F0"] > 0  # closing the 1 mm gap raises F0
+    lin = _write(tmp_path, body.format(mat="mu_r = 700"), "lin.toml")
+    assert main(["forces", lin, "--no-check"]) == 2
+    assert "did not converge as the gap closes" in capsys.readouterr().err
