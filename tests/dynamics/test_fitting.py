@@ -88,6 +88,46 @@ def test_coupled_chain_group_velocity_inversion_round_trip():
     assert ft._load_from_group_velocity(setup, 6000.0, v) == pytest.approx(3.0, rel=1e-3)
 
 
+def _damped_bloch_wavenumbers(setup, F0, f_hz, gamma):
+    """Complex k (rad/m) of the damped infinite chain at real frequency f: the quadratic
+    eigenproblem lambda^2 K_1 + lambda (K_0 - w^2 M - i w gamma M_trans) + K_-1 = 0,
+    lambda = exp(i k a), rotations undamped; solved by companion linearisation (no perturbation
+    theory)."""
+    import scipy.linalg as sla
+    from dynamics.dispersion import plane_dofs
+    from dynamics.lattice import bloch_components, mass_vector
+    cell = periodic_chain_cell(setup.radius, setup.mass, setup.inertia, setup.stiffness(F0))
+    dofs = plane_dofs(cell, "sagittal")
+    comps = {sh: K[np.ix_(dofs, dofs)] for sh, K in bloch_components(cell).items()}
+    n = dofs.size
+    M = np.diag(mass_vector(cell)[dofs])
+    w = 2 * np.pi * f_hz
+    Z = w**2 * M + 1j * w * gamma * M @ np.diag([1.0, 1.0, 0.0])
+    K1, Km1 = comps.get(1, np.zeros((n, n))), comps.get(-1, np.zeros((n, n)))
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Km1, -(comps[0] - Z)]])
+    B = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), K1]])
+    lam = sla.eig(A, B, right=False)
+    lam = lam[np.isfinite(lam) & (np.abs(lam) > 0)]
+    return -1j * np.log(lam) / (2 * setup.radius)
+
+
+@pytest.mark.parametrize("F,f_hz,component", [(None, 3000.0, "ux"), (10.0, 6500.0, "ux"), (10.0, 4500.0, "phiz")])
+def test_decay_rate_against_damped_bloch_problem(F, f_hz, component):
+    """The first guess converts decay to tau with Im k = gamma s / (2 v_g) (first-order
+    perturbation, s = translational kinetic-energy share). Reference: the damped Bloch problem
+    solved exactly (companion linearisation). tau = 2.4 ms, gamma / w < 0.03: rtol 1 %. The
+    phi_z-dominated branch of the coupled chain checks the share s < 1."""
+    setup = ft.ChainSetup(10, R, E, NU, RHO, F=F, E_substrate=E2, nu_substrate=NU2)
+    gamma = 1 / 2.4e-3
+    v_g, share = ft._mode_at_frequency(setup, 3.0, f_hz, component)
+    k = _damped_bloch_wavenumbers(setup, 3.0, f_hz, gamma)
+    k = k[(k.real > 0) & (k.imag > 0)]
+    im_k = k.imag[np.argmin(k.imag)]  # the least attenuated forward wave: the propagating branch
+    assert im_k == pytest.approx(gamma * share / (2 * v_g), rel=0.01)
+    if component == "phiz":
+        assert share < 0.9
+
+
 # --- first guess and full fit on the 38-bead chain -----------------------------------------
 def test_time_of_flight_guess_38_beads(chain38):
     """First guess: envelope speed at the carrier within 3 % of the monatomic v_g(f_carrier) and
