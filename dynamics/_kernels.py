@@ -452,6 +452,51 @@ def _chain_step(q, v, a, u, dt, hdt, minv, gm, gamma, inv_den, kind, cA, cd0, cF
 
 
 @njit(cache=True)
+def _chain_step_energy(q, v, a, u, dt, hdt, minv, gm, gamma, inv_den, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left,
+                       b_val, V0):
+    """:func:`_chain_step` that also sums the mechanical energy of the new state in the same pass
+    (reusing the contact's square root; ``V0`` = 2/5 A delta0^(5/2) per contact), for the steps
+    that record or check. Kept separate so the plain step stays branch-free. Returns (power, E)."""
+    n = q.shape[0]
+    v0 = v[0] + hdt * (a[0] - gamma[0] * v[0])
+    v[0] = v0
+    q[0] += dt * v0
+    Fl = b_val * u - k_left * q[0]
+    pd = 0.0
+    e = 0.5 * k_left * q[0] * q[0]
+    for r in range(n):
+        k = kind[r]
+        Fr = 0.0
+        if r < n - 1:
+            vn = v[r + 1] + hdt * (a[r + 1] - gamma[r + 1] * v[r + 1])
+            v[r + 1] = vn
+            q[r + 1] += dt * vn
+            xi = q[r] - q[r + 1]
+        else:
+            xi = q[r]
+        if k == NL_HERTZ:
+            d = cd0[r] + xi
+            if d > 0.0:
+                sd = d * math.sqrt(d)
+                Fr = cA[r] * sd - cF0[r]
+                e += 0.4 * cA[r] * d * sd - V0[r] - cF0[r] * xi
+            else:
+                Fr = -cF0[r]
+                e += -V0[r] - cF0[r] * xi
+        elif k >= 0:
+            Fr = xi * (ck2[r] + xi * (ck3[r] + xi * ck4[r]))
+            e += xi * xi * (0.5 * ck2[r] + xi * (ck3[r] / 3.0 + 0.25 * ck4[r] * xi))
+        ar = (Fl - Fr) * minv[r]
+        a[r] = ar
+        vr = (v[r] + hdt * ar) * inv_den[r]
+        v[r] = vr
+        pd += gm[r] * vr * vr
+        e += 0.5 * vr * vr / minv[r]
+        Fl = Fr
+    return pd, e
+
+
+@njit(cache=True)
 def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_rec, e_rec,
                  minv, gamma, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left, b_val,
                  dcode, dpar, dtt, dtu, energy_scale, energy_tol, weights):
@@ -468,6 +513,7 @@ def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v
     hdt = 0.5 * dt
     gm = gamma / minv
     ns = weights.shape[0]
+    V0 = 0.4 * cA * cd0 * cd0 * np.sqrt(cd0)
     inv_dens = np.empty((ns, n))
     for i in range(ns):
         for r in range(n):
@@ -488,20 +534,25 @@ def chain_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v
         pd += gamma[r] * v[r] * v[r] / minv[r]
     t = t0
     for step in range(1, nsteps + 1):
+        rec = step % rec_every == 0
+        want = rec or step % check_every == 0 or step == nsteps
+        e = 0.0
         for i in range(ns):
             h = weights[i] * dt
             t += h
             u = drive_value(dcode, dpar, dtt, dtu, t)
-            pd1 = _chain_step(q, v, a, u, h, 0.5 * h, minv, gm, gamma, inv_dens[i], kind, cA, cd0, cF0, ck2, ck3, ck4,
-                              k_left, b_val)
+            if want and i == ns - 1:
+                pd1, e = _chain_step_energy(q, v, a, u, h, 0.5 * h, minv, gm, gamma, inv_dens[i], kind, cA, cd0, cF0,
+                                            ck2, ck3, ck4, k_left, b_val, V0)
+            else:
+                pd1 = _chain_step(q, v, a, u, h, 0.5 * h, minv, gm, gamma, inv_dens[i], kind, cA, cd0, cF0, ck2, ck3,
+                                  ck4, k_left, b_val)
             pin1 = u * b_val * v[0]
             W += 0.5 * h * (pin + pin1)
             D += 0.5 * h * (pd + pd1)
             pin, pd = pin1, pd1
         t = t0 + step * dt
-        rec = step % rec_every == 0
-        if rec or step % check_every == 0 or step == nsteps:
-            e = _chain_energy(q, v, minv, kind, cA, cd0, cF0, ck2, ck3, ck4, k_left)
+        if want:
             status = _check(e, W, D, e0, scale, energy_tol)
             if rec:
                 row = step // rec_every
