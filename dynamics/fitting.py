@@ -644,7 +644,7 @@ def _tof_at_carrier(rec: ChainRecord, setup: ChainSetup, vel: np.ndarray, carrie
     env = np.abs(hilbert(filt, axis=0))
     t = rec.time_s
     x = rec.position_m
-    # the packet must be resolved: its envelope must stand above the level seen far from it
+    # incident-packet arrival at every bead (first envelope maximum over +-1 packet width)
     arr = np.array([_first_peak_time(env[:, j], t, int(round(sigma_t * fs))) for j in range(x.size)])
     # far-end reflection point: half a spacing beyond the last bead (free end) or the wall
     x_end = (setup.n_beads - 1) * setup.spacing + 0.5 * setup.spacing
@@ -654,12 +654,12 @@ def _tof_at_carrier(rec: ChainRecord, setup: ChainSetup, vel: np.ndarray, carrie
     for _ in range(3):
         if v_est is not None:
             sep = 2.0 * (x_end - x) / v_est
-            use = (arr > t[0] + 1.5 * sigma_t) & (sep > 5.0 * sigma_t) & (arr + sep < t[-1] + 10 * T)
+            use = (arr > t[0] + 1.5 * sigma_t) & (sep > 5.0 * sigma_t) & (arr < t[-1] - 2.5 * sigma_t)
         if use.sum() < min_beads:
             raise IllPosedFitError(
                 f"data: only {int(use.sum())} bead(s) show a packet at {carrier_hz:.4g} Hz separated from the record start "
                 f"and the far-end reflection (need {min_beads}); record a longer chain or a longer time, or give carrier_hz")
-        c0, slow, sig_slow, keep, r2 = _robust_line(x[use], arr[use], min_beads)
+        _, slow, sig_slow, keep, r2 = _robust_line(x[use], arr[use], min_beads)
         if not (slow > 0) or r2 < 0.9:
             raise IllPosedFitError(
                 f"data: no detectable arrival: the envelope maxima at {carrier_hz:.4g} Hz do not advance along the chain "
