@@ -33,7 +33,7 @@ Scene syntax
     model = "linear"         # linear | nonlinear | fpu
     duration = 10e-3
     dt = "auto"
-    integrator = "verlet"    # verlet | rk4 | exact | dop853
+    integrator = "verlet"    # verlet | rk4 | exact | dop853 | verlet4 | verlet6 (Yoshida compositions)
     damping_tau = 2.4e-3     # s; absent = lossless chain
     record_every = 10
     # rotational_damping_tau, far_end = "free" | "fixed", dofs = "auto", record_beads = [0, 10],
