@@ -234,7 +234,9 @@ def _linear_solve(A, b, solver, tol, maxiter=500):
     if nb == 0:
         return np.zeros_like(b), 0.0, solver, 0
     if solver == "direct":
-        x = spla.spsolve(A.tocsc(), b)
+        # minimum-degree ordering on A + A^T (the matrix is symmetric): ~2-3x less fill and time
+        # than SuperLU's default COLAMD on these meshes
+        x = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", options=dict(SymmetricMode=True)).solve(b)
         it = 1
     elif solver == "amg":
         import pyamg
@@ -387,16 +389,62 @@ class FieldSolution:
             ref[:, i] = loc[:, ok[0]]
         return el[found], ref
 
-    def _recovered_gradient(self):
-        """grad(phi) L2-projected onto continuous Lagrange fields, region by region.
+    def _recovered_gradient(self, method=None):
+        """grad(phi) recovered as a continuous Lagrange field, region by region.
 
-        The raw FE gradient is discontinuous between elements; its local L2 projection onto the
-        same element space (separately in each material region, where grad(phi) is smooth) is a
-        standard gradient recovery (cf. Zienkiewicz & Zhu 1992) that is markedly more accurate at
-        points; the quadrature-point values used by the force stage are NOT recovered.
+        The raw FE gradient is discontinuous between elements. Within each material region
+        (where grad(phi) is smooth) it is replaced by a continuous field of the same element
+        space: ``"average"`` -- at every degree of freedom, the volume-weighted mean of the
+        element gradients evaluated there (Zienkiewicz & Zhu, IJNME 33 (1992) 1331, simple
+        averaging; O(n) and used by default); ``"l2"`` -- the L2 projection (a mass-matrix
+        solve per component). Both are markedly more accurate at points than the raw gradient
+        (benchmarks/field_accuracy.py). The quadrature-point values used by the force stage are
+        NOT recovered.
         """
-        if getattr(self, "_grec", None) is not None:
-            return self._grec
+        method = method or getattr(self, "recovery", "average")
+        cache = getattr(self, "_grec", None)
+        if cache is not None and cache[0] == method:
+            return cache[1]
+        dim = self.mesh.p.shape[0]
+        elem = self.basis.elem
+        edofs = self.basis.element_dofs  # (nb, ne)
+        rec = {}
+        if method == "average":
+            Xd = np.asarray(elem.doflocs, float).T  # (dim, nb) reference dof locations
+            nb = edofs.shape[0]
+            D = np.stack([elem.lbasis(Xd, j)[1] for j in range(nb)])  # (nb_j, dim, nb_i)
+            A = self.mesh.mapping().A  # (dim, dim, ne)
+            for name, idx in self.regions.items():
+                if name == "kelvin" or idx.size == 0:
+                    continue
+                Ainv = np.linalg.inv(np.moveaxis(A[:, :, idx], 2, 0))  # (ne, dim, dim)
+                vol = np.abs(np.linalg.det(np.moveaxis(A[:, :, idx], 2, 0)))
+                U = self.potential[edofs[:, idx]]  # (nb, ne)
+                gref = np.einsum("je,jdi->edi", U, D)  # reference gradient at local dof i
+                g = np.einsum("ekd,eki->edi", Ainv, gref)  # (ne, dim, nb)
+                dofs = edofs[:, idx].T  # (ne, nb)
+                wsum = np.bincount(dofs.ravel(), weights=np.repeat(vol, nb), minlength=self.basis.N)
+                G = np.zeros((dim, self.basis.N))
+                for c in range(dim):
+                    G[c] = np.bincount(dofs.ravel(), weights=(g[:, c, :] * vol[:, None]).ravel(),
+                                       minlength=self.basis.N)
+                G /= np.where(wsum > 0, wsum, 1.0)
+                if self.model == "axisym" and "axis" in self.scene.boundaries:
+                    # d(phi)/dr = 0 on the axis by symmetry
+                    ax = self.basis.get_dofs(facets=self.scene.boundaries["axis"]).all()
+                    G[0, ax] = 0.0
+                rec[name] = G
+        elif method == "l2":
+            rec = self._l2_recovery()
+        else:
+            raise ValueError(f"recovery = {method!r}; choose 'average' or 'l2'")
+        lab = np.full(self.mesh.t.shape[1], "", dtype=object)
+        for name in rec:
+            lab[self.regions[name]] = name
+        self._grec = (method, (rec, lab))
+        return rec, lab
+
+    def _l2_recovery(self):
         import scipy.sparse.linalg as spla
         from skfem import Basis, BilinearForm, LinearForm
 
@@ -420,14 +468,15 @@ class FieldSolution:
             MI = M[I][:, I]
             G = np.zeros((dim, self.basis.N))
             if dim == 2:
-                lu = spla.splu(MI.tocsc())
+                lu = spla.splu(MI.tocsc(), permc_spec="MMD_AT_PLUS_A", options=dict(SymmetricMode=True))
                 for c in range(dim):
                     G[c, I] = lu.solve(load.assemble(bs, g=g[c])[I])
                 if self.model == "axisym" and "axis" in self.scene.boundaries:
                     # d(phi)/dr = 0 on the axis by symmetry: project the radial component with that constraint
                     ax = np.intersect1d(self.basis.get_dofs(facets=self.scene.boundaries["axis"]).all(), I)
                     keep = np.setdiff1d(np.arange(I.size), np.searchsorted(I, ax))
-                    lu0 = spla.splu(MI[keep][:, keep].tocsc())
+                    lu0 = spla.splu(MI[keep][:, keep].tocsc(), permc_spec="MMD_AT_PLUS_A",
+                                    options=dict(SymmetricMode=True))
                     G[0, I] = 0.0
                     G[0, I[keep]] = lu0.solve(load.assemble(bs, g=g[0])[I][keep])
             else:
@@ -436,19 +485,15 @@ class FieldSolution:
                     b = load.assemble(bs, g=g[c])[I]
                     G[c, I], _ = spla.cg(MI, b, rtol=1e-10, M=Dinv, maxiter=2000)
             rec[name] = G
-        lab = np.full(self.mesh.t.shape[1], "", dtype=object)
-        for name in rec:
-            lab[self.regions[name]] = name
-        self._grec = (rec, lab)
-        return self._grec
+        return rec
 
     def _H_model_points(self, X, recovered=None):
         e, ref = self._find(X)
         elem = self.basis.elem
         edofs = self.basis.element_dofs
         g = np.zeros_like(X)
-        if recovered is None:  # recovery pays in 2D; in 3D it costs more than it gains (benchmarks)
-            recovered = self.model != "3d"
+        if recovered is None:
+            recovered = True
         if recovered:
             rec, lab = self._recovered_gradient()
             labs = lab[e]
@@ -484,7 +529,7 @@ class FieldSolution:
         """Magnetic field H (A/m), shape (n, 3), at thesis points (n, 3) in m.
 
         ``recovered=True`` evaluates the region-wise L2-projected gradient (more accurate at
-        points); ``False`` the raw element gradient; ``None`` (default) recovers in 2D only.
+        points); ``False`` the raw element gradient; ``None`` (default) = True.
         """
         P = np.atleast_2d(np.asarray(points, float))
         X = self.scene.to_model_coordinates(P)

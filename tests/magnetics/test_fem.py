@@ -85,15 +85,18 @@ def test_planar_magnet_matches_2d_formula(boundary):
 
 
 def test_boundary_treatments_ranked():
-    """Truncation error ~ (size/R)^3 >> Robin >> Kelvin at the same mesh (SPEC §3: measure, do not assume)."""
-    y = np.array([8e-3])
+    """With the air ball only 2 x the magnet's bounding radius, truncation >> Robin >> Kelvin
+    (SPEC §3: truncation error ~ (size/R)^3, Robin one order better, Kelvin exact); at this
+    mesh the Kelvin result is mesh-limited (0.5 % target), truncation is off by >5 %."""
+    y = np.array([0.5e-3, 1e-3, 2e-3, 3e-3])
     ref = an.cylinder_on_axis(y, 4e-3, 10e-3, BR)
+    rho = np.hypot(2e-3, 5e-3)
     err = {}
     for bc in ("dirichlet", "robin", "kelvin"):
-        s = solve_scene([MAGNET], {"magnet": ideal()}, model="axisym", resolution=3, boundary=bc, outer_radius=20e-3)
-        err[bc] = abs(s.B([[0, 8e-3, 0]])[0, 1] / ref[0] - 1)
+        s = solve_scene([MAGNET], {"magnet": ideal()}, model="axisym", resolution=3, boundary=bc, outer_radius=2 * rho)
+        err[bc] = np.max(np.abs(s.B(np.column_stack([0 * y, y, 0 * y]))[:, 1] / ref - 1))
     assert err["kelvin"] < err["robin"] < err["dirichlet"]
-    assert err["kelvin"] < 3e-3
+    assert err["kelvin"] < 5e-3 and err["dirichlet"] > 5e-2
 
 
 def test_sphere_in_uniform_field_axisym():
