@@ -230,3 +230,26 @@ def test_bad_material_input():
     with pytest.raises(ValueError, match="outside"):
         s = solve_field(sm, {"magnet": ideal()})
         s.B([[1.0, 0, 0]])
+
+
+def test_gauss_law_closed_surface():
+    """div B = 0: the net flux of B out of a closed cylinder (r = 6 mm, -13 < y < 12 mm) around the
+    magnet and the touching bead vanishes; measured relative to the flux through the magnet's
+    mid-plane. Gauss-Legendre quadrature of the point field; tolerance 1 % (discretisation)."""
+    bead = Sphere("bead", (0.0, 4e-3, 0.0), 8e-3)
+    sol = solve_scene([MAGNET, bead], {"magnet": PermanentMagnet((0, BR, 0), 1.05), "bead": 700.0},
+                      model="axisym", resolution=2, outer_radius=30e-3)
+    x, w = np.polynomial.legendre.leggauss(120)
+
+    def on(a, b):
+        return 0.5 * (b - a) * x + 0.5 * (a + b), 0.5 * (b - a) * w
+
+    Rs, y0, y1 = 6e-3, -13e-3, 12e-3
+    r, wr = on(0.0, Rs)
+    top = np.sum(wr * 2 * np.pi * r * sol.B(np.column_stack([r, np.full_like(r, y1), 0 * r]))[:, 1])
+    bottom = -np.sum(wr * 2 * np.pi * r * sol.B(np.column_stack([r, np.full_like(r, y0), 0 * r]))[:, 1])
+    y, wy = on(y0, y1)
+    side = np.sum(wy * 2 * np.pi * Rs * sol.B(np.column_stack([np.full_like(y, Rs), y, 0 * y]))[:, 0])
+    rm, wm = on(0.0, 2e-3)
+    mid = np.sum(wm * 2 * np.pi * rm * sol.B(np.column_stack([rm, np.full_like(rm, -5e-3), 0 * rm]))[:, 1])
+    assert abs(top + bottom + side) < 1e-2 * abs(mid)
