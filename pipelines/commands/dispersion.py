@@ -30,7 +30,12 @@ def add_arguments(p):
     g.add_argument("--free", action="store_true", help="free chain (no substrate springs)")
     p.add_argument("--diameter", type=float, default=15.875e-3, help="bead diameter, m (default 15.875e-3)")
     p.add_argument("--material", default="440C", help="bead material from the catalogue (default 440C)")
+    p.add_argument("--E", type=float, default=None, help="override the bead Young's modulus, Pa")
+    p.add_argument("--nu", type=float, default=None, help="override the bead Poisson ratio")
+    p.add_argument("--rho", type=float, default=None, help="override the bead density, kg/m^3")
     p.add_argument("--substrate-material", default="NdFeB", help="substrate/magnet material (default NdFeB)")
+    p.add_argument("--substrate-E", type=float, default=None, help="override the substrate Young's modulus, Pa")
+    p.add_argument("--substrate-nu", type=float, default=None, help="override the substrate Poisson ratio")
     p.add_argument("--torsion", default="lubkin", choices=["lubkin", "thesis"],
                    help="torsion law: lubkin (physics, default) or thesis (twice Lubkin, eqs. (1.8)-(1.10))")
     p.add_argument("--roughness", type=float, default=None,
@@ -73,8 +78,8 @@ def run(args) -> int:
             raise ValueError(f"--{flag} = {v!r} is not allowed; stiffness overrides must be >= 0")
     if args.nk < 3:
         raise ValueError(f"--nk = {args.nk} is not allowed; need >= 3 k-points")
-    bead = get_material(args.material)
-    sub = get_material(args.substrate_material)
+    bead = get_material(args.material, **{k: v for k, v in (("E", args.E), ("nu", args.nu), ("rho", args.rho)) if v is not None})
+    sub = get_material(args.substrate_material, **{k: v for k, v in (("E", args.substrate_E), ("nu", args.substrate_nu)) if v is not None})
     R = args.diameter / 2
     F = None if args.free else args.F
     overrides = {key: getattr(args, flag.replace("-", "_")) for flag, key, _ in _OVERRIDES}

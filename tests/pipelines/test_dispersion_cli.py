@@ -44,6 +44,21 @@ def test_free_chain_and_plot(tmp_path, capsys):
     assert res["stiffness"]["K_N"] == pytest.approx(6.60e6, rel=1e-2)
 
 
+def test_material_overrides_scale_as_hertz(capsys):
+    """Other material and size: K_N ~ E*^(2/3) R^(1/3) F0^(1/3) (Hertz) -> an 8 mm bead of a
+    softer steel gives K_N scaled accordingly (rtol 1e-9), and f_L' = sqrt(4 K_N/m)/2pi."""
+    import numpy as np
+    code, out, _ = run_cli(capsys, "dispersion", "--F0", "2", "--free", "--diameter", "8e-3", "--E", "180e9",
+                           "--nu", "0.28", "--rho", "7800", "--json", "--nk", "101")
+    res = json.loads(out)
+    R, E, nu, F0 = 4e-3, 180e9, 0.28, 2.0
+    KN = (3 * R * F0 / 4) ** (1 / 3) * E ** (2 / 3) * (1 - nu**2) ** (-2 / 3)
+    assert res["stiffness"]["K_N"] == pytest.approx(KN, rel=1e-9)
+    m = 4 / 3 * np.pi * R**3 * 7800
+    fL = np.sqrt(4 * KN / m) / (2 * np.pi)
+    assert max(b["f_max_hz"] for b in res["planes"]["sagittal"]["bands"] if b["dominant"] == "ux") == pytest.approx(fL, rel=1e-9)
+
+
 def test_tuning_curves(tmp_path, capsys):
     png = tmp_path / "tuning.png"
     code, out, _ = run_cli(capsys, "dispersion", "--F0", "1", "--tuning", "0.3:1:3", "--tuning-plot", str(png), "--json", "--nk", "101")
@@ -60,6 +75,8 @@ def test_tuning_curves(tmp_path, capsys):
     (["--F0", "1", "--diameter", "0"], "--diameter"),
     (["--F0", "1", "--material", "unobtainium"], "material"),
     (["--F0", "1", "--Ks-substrate", "-5"], "--Ks-substrate"),
+    (["--F0", "1", "--nu", "0.6"], "nu = 0.6"),
+    (["--F0", "1", "--E=-2e9"], "E = -2"),
 ])
 def test_bad_input_one_line_exit_2(argv, needle):
     """CLI: one line on stderr naming the parameter, exit status 2, no traceback."""
