@@ -145,7 +145,7 @@ def plot(out, path):
         if k in S and S[k]:
             g = np.array([r["gap"] for r in S[k]])
             ax.loglog(g * 1e6, np.abs([r["F0"] for r in S[k]]), m, color=c, label=lab, mfc="none" if "axi" in k else None)
-    ax.axhspan(2.0, 4.5, color="0.85", zorder=0, label="measured F0 (2-4.5 N)")
+    ax.axhspan(2.0, 4.5, color="0.85", zorder=0, label="measured coupled-chain F0 (2-4.5 N, B2 magnets)")
     ax.set_xlabel("bead-bead gap (um)")
     ax.set_ylabel("|F0| (N)")
     ax.set_title("F0 versus gap (mesh resolves the gap)")
@@ -161,14 +161,21 @@ def plot(out, path):
         if k in S and S[k]:
             h = np.array([r["h_contact"] for r in S[k]])
             ax.loglog(h * 1e6, np.abs([r["F0"] for r in S[k]]), m, color=c, label=lab, mfc="none" if "axi" in k else None)
-    ax.axhspan(2.0, 4.5, color="0.85", zorder=0, label="measured F0 (2-4.5 N)")
+    ax.axhspan(2.0, 4.5, color="0.85", zorder=0, label="measured coupled-chain F0 (2-4.5 N, B2 magnets)")
+    lin = S.get("axi-linear-contact")
+    if lin:
+        r = lin[-1]
+        ax.annotate(f"linear limit needs h < 1 um;\npeak |B| in the bead {r['B_max_bead']:.0f} T (unphysical)",
+                    xy=(r["h_contact"] * 1e6, r["F0"]), xytext=(0.38, 0.72), textcoords="axes fraction", fontsize=8,
+                    arrowprops={"arrowstyle": "->", "color": "C3"})
     ax.set_xlabel("element size at the contact point (um)")
     ax.set_ylabel("|F0| (N)")
     ax.set_title("F0 at contact versus mesh size")
     ax.invert_xaxis()
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.suptitle("Bead-bead load F0: two 15.875 mm 440C beads on alternating B1 magnets (volume-weighted Maxwell stress)")
+    fig.suptitle("Bead-bead load F0 (volume-weighted Maxwell stress). 3D: two 15.875 mm beads on alternating B1 magnets; "
+                 "axisym: vertical stack B1 magnet / bead / bead", fontsize=10)
     fig.tight_layout()
     tmp = path.with_suffix(".tmp.png")
     fig.savefig(tmp, dpi=120)
