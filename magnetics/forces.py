@@ -212,7 +212,12 @@ def _g_vertex_values(view: FieldView, positions, method: str):
             return dot(grad(u), grad(v))
     K = asm(lap, basis1).tocsr()
     air_nodes = _set_nodes(view, view.air_elements)
-    fixed = np.union1d(np.union1d(n_in, n_out), mesh.boundary_nodes())
+    outer = mesh.boundary_nodes()
+    if view.model == "axisym":
+        # the symmetry axis r = 0 is a mesh boundary but not a boundary of space: g stays free there
+        scale = float(np.max(np.abs(mesh.p)))
+        outer = outer[mesh.p[0, outer] > 1e-9 * scale]
+    fixed = np.union1d(np.union1d(n_in, n_out), outer)
     free = np.setdiff1d(air_nodes, fixed)
     if free.size:
         rhs = -K[free][:, fixed] @ g[fixed]
