@@ -701,7 +701,8 @@ def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.
         phi, rel, it = sub_solve(A, b, None)
         info.update(residual=rel, iterations=it, nonlinear_iterations=0)
     else:
-        phi, info_nl = _newton(basis, nl, mu_q, src, H0, assemble, rhs, sub_solve, D, nonlinear_tol, max_iterations)
+        phi, info_nl = _newton(basis, nl, mu_q, src, H0, assemble, rhs, sub_solve, D, nonlinear_tol, max_iterations,
+                               A_rob=A_rob)
         info.update(info_nl)
         mu_q = info_nl.pop("mu_q")
         info.pop("mu_q", None)
@@ -713,7 +714,7 @@ def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.
                          mu_r_quadrature=mu_q, B_applied=Ba, materials=mats, reason=reason, info=info)
 
 
-def _newton(basis, nl, mu_q, src, H0, assemble, rhs, sub_solve, D, tol, max_iterations):
+def _newton(basis, nl, mu_q, src, H0, assemble, rhs, sub_solve, D, tol, max_iterations, A_rob=None):
     """Newton iteration for soft bodies with a field-dependent mu_r(|H|)."""
     nqp = mu_q.shape[1]
     mu_q = mu_q.copy()
@@ -737,9 +738,12 @@ def _newton(basis, nl, mu_q, src, H0, assemble, rhs, sub_solve, D, tol, max_iter
 
     def residual(phi):
         g, H, mu, c = material_state(phi)
-        # F = int w [mu grad(phi) - (mu - 1) H0 - B_r/mu0] . grad v  (+ Robin term)
+        # F = int w [mu grad(phi) - (mu - 1) H0 - B_r/mu0] . grad v  (+ Robin term), assembled as
+        # one linear form (much cheaper than assembling the matrix to multiply phi)
         s = (mu - 1.0)[None] * H0[:, None, None] + np.repeat(src_br[:, :, None], nqp, axis=2)
-        Fv = assemble(mu) @ phi - rhs(s)
+        Fv = rhs(mu[None] * g - s)
+        if A_rob is not None:
+            Fv = Fv + A_rob @ phi
         Fv[D] = 0.0
         return Fv, g, H, mu, c
 
