@@ -256,6 +256,25 @@ def plot(result, path):
     plt.close(fig)
 
 
+def closing_note(result) -> str:
+    """One paragraph with the figures, for the JSON and the report."""
+    t = result["targets"]
+    parts = [f"Hertz chain, fused Verlet kernel: {t['dof_steps_per_second_N>=1000_min']:.3g} DOF-steps per CPU second at "
+             f"N >= 1000 (target 5e7)"]
+    mil = result.get("million") or {}
+    if "peak_rss_MB" in mil:
+        parts.append(f"10^6 beads, {mil['steps']} steps with decimated recording: peak RSS {mil['peak_rss_MB']:.0f} MB "
+                     f"(target < 2048; {mil['peak_rss_MB_after_network']:.0f} MB of it is the lattice Network object), "
+                     f"{mil['dof_steps_per_cpu_second']:.3g} DOF-steps per CPU second")
+    for c in result["work_precision"]:
+        sp = ", ".join(f"{k}: {v['ratio']:.0f}x ({v['best']})" for k, v in c["speedup_vs_dop853"].items() if v)
+        parts.append(f"{c['case']}: speed-up over solve_ivp DOP853 at equal max relative error {sp}")
+    parts.append("CPU times on a shared 2-core machine (load average "
+                 + ", ".join(f"{x:.1f}" for x in result.get("load_average_at_start", [])) + "); DOP853 runs a NumPy "
+                 "slicing right-hand side without a step bound, the compiled runs exclude compilation")
+    return "; ".join(parts) + "."
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
@@ -301,9 +320,11 @@ def main():
         "target_peak_rss_MB": 2048,
     }
     result["benchmark_seconds"] = time.time() - t0
+    result["closing_note"] = closing_note(result)
     (outdir / "timedomain.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     plot(result, outdir / "timedomain.png")
     print(json.dumps(result["targets"], indent=2))
+    print(result["closing_note"])
 
 
 if __name__ == "__main__":
