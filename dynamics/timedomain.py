@@ -646,6 +646,41 @@ def composition_stability_interval(weights) -> float:
     return lo
 
 
+def phase_error_per_radian(integrator: str, x: float) -> float:
+    """Relative phase (frequency) error of one step of ``integrator`` on the undamped harmonic
+    oscillator at x = omega dt: |phi_num(x)/x - 1| (inf where the step is unstable).
+
+    Verlet and its compositions: phi = arccos(tr(M)/2) of the one-step 2x2 map (Verlet alone:
+    x^2/24 + O(x^4)); RK4: phi = arg R(i x), R the RK4 polynomial (x^4/120 + O(x^6)).
+    """
+    if integrator == "rk4":
+        z = complex(0.0, x)
+        R = 1 + z + z * z / 2 + z**3 / 6 + z**4 / 24
+        return abs(math.atan2(R.imag, R.real) / x - 1.0)
+    M = np.eye(2)
+    for wgt in COMPOSITION_WEIGHTS[integrator]:
+        y = wgt * x
+        M = np.array([[1 - 0.5 * y * y, y], [-y * (1 - 0.25 * y * y), 1 - 0.5 * y * y]]) @ M
+    c = 0.5 * np.trace(M)
+    if abs(c) > 1.0:
+        return math.inf
+    return abs(math.acos(c) / x - 1.0)
+
+
+def accurate_step(integrator: str, omega: float, duration: float, tolerance: float) -> float:
+    """Largest dt (s) with accumulated phase error omega duration x err(omega dt) <= tolerance (rad)."""
+    if omega <= 0 or duration <= 0:
+        return math.inf
+    budget = tolerance / (omega * duration)
+    lo, hi = 1e-9, 1.0  # x = omega dt; the error grows monotonically with x on this range
+    if phase_error_per_radian(integrator, hi) <= budget:
+        return hi / omega
+    for _ in range(80):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if phase_error_per_radian(integrator, mid) <= budget else (lo, mid)
+    return lo / omega
+
+
 def stability_limit(system: System, integrator: str, xi_max: float = 0.0) -> tuple[float, float, str]:
     """(omega_max rad/s, largest stable dt s, the rule used) for ``integrator``."""
     w = omega_max(system, xi_max)
@@ -703,7 +738,7 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
              damping_tau: float | None = None, rotational_damping_tau: float | None = None,
              far_end: str = "free", dofs: str = "auto", record_every: int = 1, record_beads=None,
              q0=None, v0=None, rtol: float = 1e-10, energy_tolerance: float = 0.05,
-             kernel: str = "auto", dt_safety: float = 0.25, check_every: int = 64,
+             kernel: str = "auto", dt_safety: float = 0.5, auto_phase_tolerance: float = 0.05, check_every: int = 64,
              _check_stability: bool = True) -> Result:
     """Integrate the response of ``net`` to ``drive``.
 
@@ -717,9 +752,13 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
         Simulated time, s (rounded up to whole steps).
     model : {"linear", "nonlinear", "fpu"}
     dt : float or "auto"
-        Time step, s. Explicit integrators reject a step beyond their stability limit; "auto"
-        takes ``dt_safety`` times the limit, at most 1/(20 f_max) of the drive (exact, dop853:
-        1/(40 f_max), their step being only the input/output resolution).
+        Time step, s. Explicit integrators reject a step beyond their stability limit. "auto"
+        takes the largest step whose accumulated phase error over ``duration`` at the highest
+        relevant frequency (the drive's upper edge f_max, or omega_max) stays below
+        ``auto_phase_tolerance`` rad (from the method's exact one-step phase on the harmonic
+        oscillator, :func:`phase_error_per_radian`), capped at ``dt_safety`` times the
+        stability limit. exact, dop853: 1/(40 f_max), their step being only the input/output
+        resolution.
     integrator : {"verlet", "rk4", "exact", "dop853", "verlet4", "verlet6"}, optional
         Default: "verlet". "verlet4"/"verlet6": Yoshida's symmetric compositions of the Verlet
         step (orders 4 and 6; 3 and 7 force evaluations per step, still symplectic).
@@ -744,7 +783,9 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
         Compiled kernel of Verlet/RK4; "auto" uses the fused chain kernels when the system is a
         longitudinal nearest-neighbour chain driven at bead 0, the generic CSR kernels otherwise.
     dt_safety : float
-        Fraction of the stability limit taken by ``dt="auto"``.
+        Largest fraction of the stability limit that ``dt="auto"`` may take.
+    auto_phase_tolerance : float
+        Accumulated phase error (rad) that ``dt="auto"`` allows over the run.
     check_every : int
         Steps between energy/NaN checks (besides every recorded step).
     _check_stability : bool
@@ -791,9 +832,10 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
         if dt != "auto":
             raise ValueError(f"simulate.dt = {dt!r} is not allowed; give a step in s or 'auto'")
         if integrator in ("verlet", "rk4", "verlet4", "verlet6"):
-            dt_v = dt_safety * dt_lim
-            if f_max > 0:
-                dt_v = min(dt_v, 1.0 / (20.0 * f_max))
+            # accuracy: accumulated phase error <= auto_phase_tolerance (rad) over the run at the
+            # highest relevant frequency (the drive's upper edge, or omega_max without a drive)
+            w_rel = min(2.0 * math.pi * f_max, w) if f_max > 0 else w
+            dt_v = min(dt_safety * dt_lim, accurate_step(integrator, w_rel, duration, auto_phase_tolerance))
         else:
             dt_v = min(dt_safety * stability_limit(system, "verlet", xi_max)[1],
                        1.0 / (40.0 * f_max) if f_max > 0 else math.inf)
