@@ -738,7 +738,7 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
              damping_tau: float | None = None, rotational_damping_tau: float | None = None,
              far_end: str = "free", dofs: str = "auto", record_every: int = 1, record_beads=None,
              q0=None, v0=None, rtol: float = 1e-10, energy_tolerance: float = 0.05,
-             kernel: str = "auto", dt_safety: float = 0.5, auto_phase_tolerance: float = 0.05, check_every: int = 64,
+             kernel: str = "auto", dt_safety: float = 0.25, auto_phase_tolerance: float = 0.05, check_every: int = 64,
              _check_stability: bool = True) -> Result:
     """Integrate the response of ``net`` to ``drive``.
 
@@ -751,14 +751,16 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
     duration : float
         Simulated time, s (rounded up to whole steps).
     model : {"linear", "nonlinear", "fpu"}
-    dt : float or "auto"
-        Time step, s. Explicit integrators reject a step beyond their stability limit. "auto"
-        takes the largest step whose accumulated phase error over ``duration`` at the highest
-        relevant frequency (the drive's upper edge f_max, or omega_max) stays below
-        ``auto_phase_tolerance`` rad (from the method's exact one-step phase on the harmonic
-        oscillator, :func:`phase_error_per_radian`), capped at ``dt_safety`` times the
-        stability limit. exact, dop853: 1/(40 f_max), their step being only the input/output
-        resolution.
+    dt : float, "auto" or "accurate"
+        Time step, s. Explicit integrators reject a step beyond their stability limit.
+        "auto": ``dt_safety`` (0.25) times the stability limit, at most 1/(20 f_max) of the
+        drive — cheap, about 1 % error on a free chain, but several % where stiff modes are
+        excited (a chain on magnets). "accurate": the largest step whose accumulated phase error
+        over ``duration`` at the highest relevant frequency (the drive's upper edge f_max, or
+        omega_max) stays below ``auto_phase_tolerance`` rad, from the method's exact one-step
+        phase on the harmonic oscillator (:func:`phase_error_per_radian`), capped at half the
+        stability limit. exact, dop853: 1/(40 f_max) for both, their step being only the
+        input/output resolution.
     integrator : {"verlet", "rk4", "exact", "dop853", "verlet4", "verlet6"}, optional
         Default: "verlet". "verlet4"/"verlet6": Yoshida's symmetric compositions of the Verlet
         step (orders 4 and 6; 3 and 7 force evaluations per step, still symplectic).
@@ -783,9 +785,9 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
         Compiled kernel of Verlet/RK4; "auto" uses the fused chain kernels when the system is a
         longitudinal nearest-neighbour chain driven at bead 0, the generic CSR kernels otherwise.
     dt_safety : float
-        Largest fraction of the stability limit that ``dt="auto"`` may take.
+        Fraction of the stability limit taken by ``dt="auto"``.
     auto_phase_tolerance : float
-        Accumulated phase error (rad) that ``dt="auto"`` allows over the run.
+        Accumulated phase error (rad) that ``dt="accurate"`` allows over the run.
     check_every : int
         Steps between energy/NaN checks (besides every recorded step).
     _check_stability : bool
@@ -829,13 +831,17 @@ def simulate(net: Network, drive=None, *, duration: float, model: str = "linear"
     xi_max = 2.0 * amp
     w, dt_lim, rule = stability_limit(system, integrator, xi_max)
     if isinstance(dt, str):
-        if dt != "auto":
-            raise ValueError(f"simulate.dt = {dt!r} is not allowed; give a step in s or 'auto'")
-        if integrator in ("verlet", "rk4", "verlet4", "verlet6"):
-            # accuracy: accumulated phase error <= auto_phase_tolerance (rad) over the run at the
-            # highest relevant frequency (the drive's upper edge, or omega_max without a drive)
+        if dt not in ("auto", "accurate"):
+            raise ValueError(f"simulate.dt = {dt!r} is not allowed; give a step in s, 'auto' or 'accurate'")
+        if integrator in ("verlet", "rk4", "verlet4", "verlet6") and dt == "accurate":
+            # accumulated phase error <= auto_phase_tolerance (rad) over the run at the highest
+            # relevant frequency (the drive's upper edge, or omega_max without a drive)
             w_rel = min(2.0 * math.pi * f_max, w) if f_max > 0 else w
-            dt_v = min(dt_safety * dt_lim, accurate_step(integrator, w_rel, duration, auto_phase_tolerance))
+            dt_v = min(0.5 * dt_lim, accurate_step(integrator, w_rel, duration, auto_phase_tolerance))
+        elif integrator in ("verlet", "rk4", "verlet4", "verlet6"):
+            dt_v = dt_safety * dt_lim
+            if f_max > 0:
+                dt_v = min(dt_v, 1.0 / (20.0 * f_max))
         else:
             dt_v = min(dt_safety * stability_limit(system, "verlet", xi_max)[1],
                        1.0 / (40.0 * f_max) if f_max > 0 else math.inf)

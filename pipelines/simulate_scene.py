@@ -32,7 +32,7 @@ Scene syntax
     [simulate]
     model = "linear"         # linear | nonlinear | fpu
     duration = 10e-3
-    dt = "auto"
+    dt = "auto"              # s, "auto" (0.25 x stability limit) or "accurate" (phase-error budget)
     integrator = "verlet"    # verlet | rk4 | exact | dop853 | verlet4 | verlet6 (Yoshida compositions)
     damping_tau = 2.4e-3     # s; absent = lossless chain
     record_every = 10
@@ -204,7 +204,7 @@ def simulation_options(section: Mapping[str, Any]) -> dict:
     """Keyword arguments of :func:`dynamics.timedomain.simulate` from [simulate]."""
     check_keys(section, SIMULATE_KEYS, "simulate")
     dt = section.get("dt", "auto")
-    if not (isinstance(dt, str) and dt == "auto"):
+    if not (isinstance(dt, str) and dt in ("auto", "accurate")):
         dt = parse_quantity(dt, "time", key="simulate.dt")
     rec = section.get("record_every", 1)
     if isinstance(rec, bool) or not isinstance(rec, int):

@@ -246,15 +246,15 @@ def test_stability_limit_is_sharp_and_enforced(chain38):
     with pytest.raises(ValueError, match="stability limit"):
         td.simulate(chain38, None, dt=1.05 * lim, **kw)
     res = td.simulate(chain38, dr.Haversine(20e3, 1e-9), duration=1e-3, dt="auto", integrator="rk4")
-    assert res.summary["dt"] <= 0.5 * res.summary["dt_stability_limit"] * (1 + 1e-12)
+    assert res.summary["dt"] <= 0.25 * res.summary["dt_stability_limit"] * (1 + 1e-12)
 
 
-def test_auto_step_meets_its_phase_error_budget():
-    """dt = "auto" bounds the accumulated phase error at the drive's upper frequency: the
+def test_accurate_step_meets_its_phase_error_budget():
+    """dt = "accurate" bounds the accumulated phase error at the drive's upper frequency: the
     one-step phase errors match their series (Verlet x^2/24, RK4 x^4/120, within 1 % at x = 0.05),
     and on a coupled chain (substrate springs, stiff modes excited by a 10 kHz haversine) the
-    auto-step Verlet run agrees with DOP853 (rtol 1e-11) within 2 % max relative error, where the
-    former fixed rule (0.25 x limit) was 6 % off."""
+    Verlet run at that step agrees with DOP853 (rtol 1e-11) within 2 % max relative error, where
+    dt = "auto" (0.25 x the stability limit) is about 6 % off."""
     for integ, series in (("verlet", lambda x: x**2 / 24), ("rk4", lambda x: x**4 / 120)):
         assert td.phase_error_per_radian(integ, 0.05) == pytest.approx(series(0.05), rel=1e-2)
     net = st.hertz_chain(20, R, E, NU, RHO, 2.9, F=10.0, E_substrate=160e9, nu_substrate=0.24)
@@ -262,7 +262,7 @@ def test_auto_step_meets_its_phase_error_budget():
     d0 = (c.load / c.hertz_A) ** (2 / 3)
     drv = dr.Haversine(10e3, 0.5 * d0)
     kw = dict(duration=4e-3, model="nonlinear", driver=LOSSLESS)
-    auto = td.simulate(net, drv, dt="auto", **kw)
+    auto = td.simulate(net, drv, dt="accurate", **kw)
     k = 10
     dt = auto.summary["dt"]
     ref = td.simulate(net, drv, integrator="dop853", rtol=1e-11, dt=dt * k, **kw)
