@@ -7,7 +7,7 @@ a mu_r = 700 sphere in a uniform field. References: thesis (1.30) and magpylib (
 for the sphere. Error = max over probe points >= 0.5 mm from every surface of
 |B - B_ref| / |B_ref|. Wall time = meshing + assembly + solve + evaluation.
 
-B at points uses the recovered (vertex-averaged, region-wise) gradient; the raw element
+B at points uses the recovered region-wise gradient (L2 projection in 2D, vertex averaging in 3D); the raw element
 gradient's error is stored as ``error_alt_gradient``. Failure cases shown in the tables: points 0.1 mm from the magnet edge (field singularity),
 truncation with the boundary too close, and Jacobi-preconditioned CG versus AMG-CG at the
 mu_r = 700 contrast in 3D.

@@ -396,12 +396,15 @@ class FieldSolution:
         (where grad(phi) is smooth) it is replaced by a continuous field of the same element
         space: ``"average"`` -- at every degree of freedom, the volume-weighted mean of the
         element gradients evaluated there (Zienkiewicz & Zhu, IJNME 33 (1992) 1331, simple
-        averaging; O(n) and used by default); ``"l2"`` -- the L2 projection (a mass-matrix
-        solve per component). Both are markedly more accurate at points than the raw gradient
+        averaging; O(n), the 3D default); ``"l2"`` -- the L2 projection (a mass-matrix solve per
+        component, the 2D default). Both are markedly more accurate at points than the raw gradient
         (benchmarks/field_accuracy.py). The quadrature-point values used by the force stage are
         NOT recovered.
         """
-        method = method or getattr(self, "recovery", "average")
+        # default: L2 projection in 2D (a cheap sparse solve; better than averaging next to
+        # material surfaces, where averaging is one-sided), averaging in 3D (where the L2 solves
+        # cost as much as the field solve)
+        method = method or getattr(self, "recovery", None) or ("l2" if self.mesh.p.shape[0] == 2 else "average")
         cache = getattr(self, "_grec", None)
         if cache is not None and cache[0] == method:
             return cache[1]
