@@ -71,18 +71,21 @@ def run_point(case, res, order, methods):
     return out
 
 
-def run(quick):
-    pts = []
+def run(quick, cases=("axisym", "3d"), previous=None):
+    # points of cases not re-run are kept from the previous JSON
+    pts = [p for p in (previous or {}).get("points", []) if p["case"].split("-")[0] not in cases]
     log = lambda *a: print(*a, flush=True)  # noqa: E731
     axi_res = [0.5, 0.7, 1, 1.4, 2, 3, 4, 6, 8] if not quick else [0.5, 1, 2, 4]
     for case, methods in (("axisym-contact", ("volume", "shell")), ("axisym-gap", ("volume", "shell", "surface"))):
+        if "axisym" not in cases:
+            break
         for order in (1, 2):
             for res in axi_res:
                 pts += run_point(case, res * (2 if order == 1 else 1), order, methods)
                 log(pts[-1])
     d3 = {2: [0.4, 0.5, 0.7, 1.0, 1.3], 1: [0.7, 1.0, 1.4]} if not quick else {2: [0.5, 0.7], 1: [0.7, 1.0]}
     for order in (2, 1):
-        for res in d3[order]:
+        for res in (d3[order] if "3d" in cases else []):
             pts += run_point("3d-two-cell", res, order, ("volume", "shell"))
             log(pts[-1])
     # references: finest P2 volume value per case
@@ -153,6 +156,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--plot-only", action="store_true")
+    ap.add_argument("--cases", default="axisym,3d", help="families to (re)run; others are kept from the JSON")
     args = ap.parse_args(argv)
     RESULTS.mkdir(exist_ok=True)
     jpath = RESULTS / "force_accuracy.json"
@@ -160,7 +164,8 @@ def main(argv=None):
         out = json.loads(jpath.read_text())
     else:
         t0 = time.perf_counter()
-        out = run(args.quick)
+        prev = json.loads(jpath.read_text()) if jpath.exists() else None
+        out = run(args.quick, tuple(args.cases.split(",")), prev)
         out["seconds_total"] = time.perf_counter() - t0
         tmp = jpath.with_suffix(".tmp.json")
         tmp.write_text(json.dumps(out, indent=1))
