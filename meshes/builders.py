@@ -305,7 +305,7 @@ def _outer_entities(gmsh, dimtags, c, R, model):
 
 def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | None = None,
                center=None, kelvin: bool = False, grading: float = 0.2,
-               contact_refinement: float = 8.0) -> SceneMesh:
+               contact_refinement: float = 8.0, edge_refinement: float = 3.0) -> SceneMesh:
     """Mesh ``bodies`` and the surrounding air for one field model.
 
     Parameters
@@ -328,6 +328,9 @@ def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | 
         Growth rate of the element size with the distance from bodies/contacts (m/m).
     contact_refinement : float
         ``h_body / h_contact`` at contact points.
+    edge_refinement : float
+        ``h_body / h_edge`` at the edges and corners of cylinders, cuboids and rectangles, where
+        the field of a magnet is singular (1 disables).
 
     Returns
     -------
@@ -471,6 +474,34 @@ def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | 
         fld.setNumber(g, "DistMin", 0.5 * L)
         fld.setNumber(g, "DistMax", 0.5 * L + (h_far - h_body) / grading)
         fields.append(g)
+        # edges and corners of magnets/boxes (not spheres): the field is singular there, so grade
+        # down to h_body / edge_refinement over a layer of half the body scale
+        if edge_refinement > 1:
+            sharp = []
+            for b in bodies:
+                if isinstance(b, Sphere):
+                    continue
+                bb = gmsh.model.getBoundary([(dim, t) for t in pieces[b.name]], combined=True, oriented=False,
+                                            recursive=False)
+                ee = gmsh.model.getBoundary(bb, combined=False, oriented=False) if dim == 3 else \
+                    gmsh.model.getBoundary(bb, combined=False, oriented=False)
+                sharp += [abs(t) for d, t in ee]
+            if model == "axisym":  # corners on the axis are not edges of the 3D body
+                sharp = [t for t in set(sharp) if abs(gmsh.model.getValue(0, t, [])[0]) > 1e-12 * L]
+            sharp = sorted(set(sharp))
+            if sharp:
+                h_edge = h_body / edge_refinement
+                fe = fld.add("Distance")
+                fld.setNumbers(fe, "CurvesList" if dim == 3 else "PointsList", sharp)
+                if dim == 3:
+                    fld.setNumber(fe, "Sampling", 60)
+                ge = fld.add("Threshold")
+                fld.setNumber(ge, "InField", fe)
+                fld.setNumber(ge, "SizeMin", h_edge)
+                fld.setNumber(ge, "SizeMax", h_far)
+                fld.setNumber(ge, "DistMin", h_edge)
+                fld.setNumber(ge, "DistMax", h_edge + (h_far - h_edge) / (2 * grading))
+                fields.append(ge)
         # contact and gap points
         fpts = []
         for a, b, p in contacts:
