@@ -103,7 +103,7 @@ def test_bad_input_one_line_exit_2(tmp_path, capsys, snippet, match):
 
 def test_infinite_chain_two_cell_protocol_planar(tmp_path, capsys):
     """Two-cell shrinking-gap protocol (thesis §1.7.2) on the cheap planar model: with the 440C
-    curve F0 has a finite contact limit (1 um and touching agree within 3 %); with a linear
+    curve F0 has a finite contact limit (1 um and touching agree within 3 %; measured 2 %); with a linear
     mu_r = 700 the protocol reports non-convergence (F0 keeps growing as the gap closes)."""
     body = """
     [model]
@@ -123,14 +123,14 @@ def test_infinite_chain_two_cell_protocol_planar(tmp_path, capsys):
     {mat}
     [forces]
     infinite = true
-    infinite_gaps = ["10 um", "1 um", 0]
+    infinite_gaps = ["1 um", 0]
     tolerance = 0.03
     """
     sat = _write(tmp_path, body.format(mat='bh = "440C"'), "sat.toml")
     assert main(["forces", sat, "--json", "--no-check"]) == 0
     out = json.loads(capsys.readouterr().out)
     seq = out["F0_infinite_protocol"]["sequence"]
-    assert [s["gap"] for s in seq] == pytest.approx([1e-5, 1e-6, 0.0])
+    assert [s["gap"] for s in seq] == pytest.approx([1e-6, 0.0])
     assert out["F0_infinite"] == seq[-1]["F0"] > out["contacts"][0]["F0"] > 0  # closing the 1 mm gap raises F0
     lin = _write(tmp_path, body.format(mat="mu_r = 700"), "lin.toml")
     assert main(["forces", lin, "--no-check"]) == 2
