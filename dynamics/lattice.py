@@ -250,7 +250,8 @@ def contact_element_matrices(ca: ContactArrays, parts=SPRING_PARTS) -> np.ndarra
         C += ca.k_n[:, None, None] * nn
     if "shear" in parts:
         C += ca.k_s[:, None, None] * (eye - nn)
-    Kc = np.einsum("cai,cab,cbj->cij", B, C, B)
+    # B^T C B per contact, as two two-operand contractions (a three-operand einsum is ~10x slower)
+    Kc = np.einsum("cai,caj->cij", B, np.einsum("cab,cbj->caj", C, B))
     if "torsion" in parts:
         T = np.concatenate([np.zeros((nc, 3)), -ca.normal, np.zeros((nc, 3)), ca.normal], axis=1)
         Kc += ca.k_t[:, None, None] * T[:, :, None] * T[:, None, :]
