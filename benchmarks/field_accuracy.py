@@ -130,7 +130,11 @@ def run_case(kind, model, order, boundary, res, P, ref, **kw):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer resolutions (a smoke run)")
+    ap.add_argument("--replot", action="store_true", help="redraw the PNG from the existing JSON")
     args = ap.parse_args(argv)
+    if args.replot:
+        plot(json.loads((OUT / "field_accuracy.json").read_text())["records"], OUT / "field_accuracy.png")
+        return
     warnings.simplefilter("ignore")
     OUT.mkdir(parents=True, exist_ok=True)
     recs = []
@@ -260,7 +264,8 @@ def plot(recs, path):
         ax.set_xlabel(xl)
         ax.set_ylabel("max relative error of |B| at probe points")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].set_title("B1 magnet (4x10 mm, 1.32 T) and mu_r=700 sphere: error vs wall time", fontsize=9)
+    axes[0].set_title("B1 magnet (4x10 mm, 1.32 T) and mu_r=700 sphere: error vs wall time\n"
+                      "(air ball R = 15 mm = 2.8 x bounding radius: truncation (dotted) stalls at ~30 %)", fontsize=9)
     axes[1].set_title("error vs DOFs (probe points >= 0.5 mm from surfaces)", fontsize=9)
     axes[1].legend(fontsize=6, ncol=2, loc="lower left")
     fig.tight_layout()
