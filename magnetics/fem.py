@@ -567,7 +567,7 @@ class FieldSolution:
 
 # --------------------------------------------------------------------------- solver
 def _weights(basis, scene, model):
-    x = basis.global_coordinates().value  # (dim, ne, nqp)
+    x = np.asarray(basis.global_coordinates())  # (dim, ne, nqp)
     wt = np.ones(x.shape[1:])
     if model == "axisym":
         wt = wt * x[0]

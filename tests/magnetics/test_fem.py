@@ -204,7 +204,7 @@ def test_quadrature_field_matches_point_evaluation(axisym_magnet):
     """B at quadrature points (used by the force stage) equals the point evaluation at those points."""
     el = axisym_magnet.regions["air"][:50]
     be, B = axisym_magnet.B_model_at_quadrature(el)
-    x = be.global_coordinates().value  # (2, ne, nqp): (r, z)
+    x = np.asarray(be.global_coordinates())  # (2, ne, nqp): (r, z)
     pts = np.column_stack([x[0].ravel(), x[1].ravel(), 0 * x[0].ravel()])
     Bp = axisym_magnet.B(pts, recovered=False)
     np.testing.assert_allclose(Bp[:, 0], B[0].ravel(), rtol=1e-8, atol=1e-9)
