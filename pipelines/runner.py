@@ -353,7 +353,9 @@ def run(scene, out, *, base_dir=None, progress: bool = True, cache: StageCache |
             step("field + forces")
             t0 = time.perf_counter()
             key_inputs = _sections(scene, ("model", "magnets", "beads", "external", "layout", "forces"))
-            forces = cache.get_or_compute("forces", key_inputs, lambda: magnetic_stage.compute(scene, base_dir=base))
+            key_inputs["gravity"] = support["gravity"]
+            forces = cache.get_or_compute("forces", key_inputs, lambda: magnetic_stage.compute(
+                scene, base_dir=base, gravity=support["gravity"]))
             magnetic_stage.write_outputs(forces, scene, tmp)
             summary["field"] = forces.get("summary", {})
             res.forces = forces
