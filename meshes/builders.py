@@ -14,7 +14,8 @@ their contact (a vertex, edge or face of the mesh): spheres are assembled from e
 so that their six axis points (+-x, +-y, +-z from the centre) are mesh vertices, which makes
 bead-bead contacts along a coordinate axis and bead-on-magnet contacts conformal in 3D.
 Overlaps beyond touching are detected from the fragment map (a piece owned by two bodies) and
-rejected.
+rejected; gaps narrower than ``MIN_GAP`` = 1 um (which OCC's 1e-7 m tolerance silently turns
+into contacts) are rejected too.
 
 Sizes are controlled by ONE dimensionless ``resolution`` (1 = default, 2 = twice finer):
 ``h_body = L_min / (4 resolution)`` on and inside the bodies (``L_min`` = smallest body
@@ -47,6 +48,7 @@ from .geometry import Cuboid, Cylinder, Rectangle, Sphere, bounding_box
 __all__ = ["SceneMesh", "MeshError", "build_mesh", "MODELS"]
 
 MODELS = ("planar", "axisym", "3d")
+MIN_GAP = 1e-6  # m; OCC's 1e-7 m tolerance merges narrower gaps (measured: 0.5 um gaps become contacts)
 
 
 class MeshError(ValueError):
@@ -393,6 +395,10 @@ def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | 
                 scale = min(bodies[i].min_dimension, bodies[j].min_dimension)
                 if dist <= 1e-9 * scale:
                     contacts.append((bodies[i].name, bodies[j].name, 0.5 * (p1 + p2)))
+                elif dist < MIN_GAP * (1 - 1e-6):  # 1 um itself (up to round-off) is allowed
+                    raise ValueError(f"bodies {bodies[i].name!r} and {bodies[j].name!r} are {dist:.3g} m apart: gaps "
+                                     f"below {MIN_GAP:g} m are merged by the geometry kernel (tolerance 1e-7 m) into "
+                                     "a contact; make them touch (gap 0) or use a gap >= 1 um")
                 elif dist < scale:
                     gaps.append((bodies[i].name, bodies[j].name, float(dist), 0.5 * (p1 + p2)))
         gap_pts = [(0, occ.addPoint(*g[3])) for g in gaps if g[2] < h_body]

@@ -120,6 +120,16 @@ def test_overlap_rejected_naming_bodies():
         assert "magnet" in str(ei.value) and "bead" in str(ei.value)
 
 
+def test_sub_micron_gap_rejected():
+    """OCC merges gaps below ~0.5 um into a contact node (measured); the builder refuses them."""
+    for gap in (5e-7, 1e-9):
+        with pytest.raises(ValueError, match="apart"):
+            build_mesh([MAG, Sphere("bead", (0.0, 4e-3 + gap, 0.0), 8e-3)], "axisym")
+    sm = build_mesh([MAG, Sphere("bead", (0.0, 4e-3 + 1e-6, 0.0), 8e-3)], "axisym", resolution=0.5)
+    nb, nm = (set(np.unique(sm.mesh.t[:, sm.regions[k]])) for k in ("bead", "magnet"))
+    assert not nb & nm and sm.gaps[0][2] == pytest.approx(1e-6, rel=1e-6)
+
+
 def test_model_shape_checks():
     with pytest.raises(ValueError, match="axis"):
         build_mesh([MAG, Sphere("bead", (1e-3, 4e-3, 0.0), 8e-3)], "axisym")
