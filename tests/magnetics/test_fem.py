@@ -253,3 +253,14 @@ def test_gauss_law_closed_surface():
     rm, wm = on(0.0, 2e-3)
     mid = np.sum(wm * 2 * np.pi * rm * sol.B(np.column_stack([rm, np.full_like(rm, -5e-3), 0 * rm]))[:, 1])
     assert abs(top + bottom + side) < 1e-2 * abs(mid)
+
+
+def test_sphere_in_uniform_field_3d_coarse():
+    """3D P2 + Kelvin, resolution 1 (~29k DOF): interior field of a mu_r = 700 sphere within the
+    issue's 2 % (measured 0.25 % in benchmarks/field_accuracy.py), applied field along x."""
+    bead = Sphere("bead", (0.0, 0.0, 0.0), 8e-3)
+    B0 = np.array([0.1, 0.0, 0.0])
+    sol = solve_scene([bead], {"bead": SoftMagnetic(700.0)}, model="auto", resolution=1, B_applied=B0)
+    assert sol.model == "3d"  # a transverse applied field breaks the axial symmetry
+    inside = np.array([[0, 0, 0], [1e-3, 1e-3, 0], [0, -2e-3, 1.5e-3]])
+    np.testing.assert_allclose(sol.B(inside), np.tile(an.sphere_interior_field(700.0, B0), (3, 1)), atol=2e-2 * 0.3)
