@@ -38,7 +38,7 @@ Interface (stable; used by the force stage)
 ``PermanentMagnet(remanence, mu_r=1.05)``  remanence vector B_r (T, thesis coordinates, shape (3,)).
 ``SoftMagnetic(mu_r)``                      float > 0 or any object with ``mu_r(H) -> ndarray``.
 ``solve_field(scene_mesh, materials, *, B_applied=(0,0,0), order=2, boundary=None, solver="auto",
-tol=1e-10, nonlinear_tol=1e-8, max_iterations=40) -> FieldSolution``
+tol=1e-9, nonlinear_tol=1e-8, max_iterations=40) -> FieldSolution``
 ``solve_scene(bodies, materials, *, model="auto", resolution=1.0, boundary="kelvin", order=2,
 B_applied=(0,0,0), outer_radius=None, **solver_kw) -> FieldSolution`` (meshes, then solves)
 ``choose_model(bodies, materials, B_applied) -> (model, reason)``
@@ -49,7 +49,10 @@ B_applied=(0,0,0), outer_radius=None, **solver_kw) -> FieldSolution`` (meshes, t
 ``regions`` (name -> element indices), ``B_applied`` (3,), ``reason``, ``info`` (dofs, seconds,
 solver, residual, iterations, boundary). Methods:
 
-* ``B(points)``, ``H(points)``: points (n, 3) thesis coordinates (m) -> (n, 3) T / A/m;
+* ``B(points, recovered=None)``, ``H(points, recovered=None)``: points (n, 3) thesis coordinates (m)
+  -> (n, 3) T / A/m, from the region-wise recovered gradient (L2 projection in 2D, vertex
+  averaging in 3D; ``recovered=False`` gives the raw element gradient); a point outside the
+  air ball raises ``ValueError``;
 * ``B_model_at_quadrature(elements=None, intorder=None) -> (basis_e, B)``: a CellBasis on the
   chosen elements and B at its quadrature points in MODEL coordinates, shape (dim, ne, nqp)
   (planar (Bx, By); axisym (B_r, B_z) with z = thesis y; 3D (Bx, By, Bz)). ``basis_e.dx`` holds
