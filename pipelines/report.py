@@ -12,6 +12,8 @@ FIGURE_TITLES = {
     "field.png": "Magnetic flux density |B| on the symmetry plane, with field lines",
     "dispersion.png": "Dispersion of the infinite chain (branches coloured by polarisation, complete gaps shaded)",
     "spacetime.png": "Spatio-temporal map of the finite structure",
+    "space_time.png": "Spatio-temporal map of the finite structure",
+    "dispersion_map.png": "2D-FFT dispersion map of the simulated response, analytic branches on top",
 }
 
 

@@ -384,8 +384,9 @@ def run(scene, out, *, base_dir=None, progress: bool = True, cache: StageCache |
             sim_scene = _simulation_scene(scene, loads, support)
             ds, sim_summary = run_simulation(sim_scene, base_dir=base)
             ds.to_netcdf(tmp / "timeseries.nc")
-            from .commands.simulate import spacetime_map
-            spacetime_map(ds, tmp / "spacetime.png", str(scene["drive"].get("direction", "x")))
+            if "analysis" not in stages:  # the analysis stage draws its own space-time map
+                from .commands.simulate import spacetime_map
+                spacetime_map(ds, tmp / "spacetime.png", str(scene["drive"].get("direction", "x")))
             summary["summary"] = sim_summary
             res.dataset = ds
             done("simulate", t0)

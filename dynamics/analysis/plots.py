@@ -45,7 +45,8 @@ def plot_space_time(fld, *, title: str | None = None, ax=None, t_unit: float = 1
     fig = ax.figure if ax is not None else plt.figure(figsize=(7, 4))
     ax = ax or fig.add_subplot(111)
     v = fld.values
-    lim = np.max(np.abs(v)) or 1.0
+    # robust colour limit: the driven bead moves far more than the rest and would wash the map out
+    lim = float(np.nanpercentile(np.abs(v), 99.5)) or float(np.nanmax(np.abs(v))) or 1.0
     im = ax.imshow(v.T, aspect="auto", origin="lower", cmap="RdBu_r", vmin=-lim, vmax=lim,
                    extent=[fld.time_s[0] / t_unit, fld.time_s[-1] / t_unit, fld.sites[0] - 0.5, fld.sites[-1] + 0.5],
                    interpolation="nearest")

@@ -165,3 +165,26 @@ def test_set_parsing_errors():
         parse_set("remanence")
     with pytest.raises(ValueError, match="no table 'layuot'"):
         set_dotted({"layout": {}}, "layuot.count", 3)
+
+
+def test_run_from_magnet_geometry_free_chain_B2(tmp_path):
+    """Magnet geometry -> F0 -> dispersion: the B2 free chain (examples/free_chain_B2.toml, coarse
+    3D mesh) gives F0 inside the measured 1 +- 0.15 N (SPEC §2); re-running with only the drive
+    added re-uses the cached field stage."""
+    import tomllib
+
+    scene = tomllib.loads(Path("examples/free_chain_B2.toml").read_text())
+    sim = {k: scene.pop(k) for k in ("drive", "simulate", "analysis")}
+    scene["model"]["resolution"] = 0.5
+    cache = StageCache(tmp_path / "cache")
+    r1 = run(scene, tmp_path / "a", progress=False, cache=cache)
+    F0 = r1.summary["loads"]["F0"]
+    assert r1.summary["loads"]["source"]["F0"] == "fem"
+    assert 0.85 <= F0 <= 1.15
+    assert (tmp_path / "a" / "field.vtu").stat().st_size > 0 and (tmp_path / "a" / "field.png").is_file()
+    scene2 = dict(scene, drive=sim["drive"], simulate=dict(sim["simulate"], duration="2 ms", count=12))
+    r2 = run(scene2, tmp_path / "b", progress=False, cache=cache)
+    assert "forces" in r2.summary["cache"]["hits"]
+    assert r2.summary["loads"]["F0"] == F0
+    assert r2.dataset.sizes["bead"] == 12
+    assert (tmp_path / "b" / "field.png").is_file()  # field files re-written from the cache
