@@ -39,6 +39,7 @@ plots use only the physical elements (``SceneMesh.physical_elements``).
 from __future__ import annotations
 
 import contextlib
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -179,7 +180,9 @@ def _gmsh_session():
 
     started = not gmsh.isInitialized()
     if started:
-        gmsh.initialize(readConfigFiles=False)
+        # interruptible=True would install a SIGINT handler, which Python allows only in the main
+        # thread: sweeps run meshing inside dask worker threads
+        gmsh.initialize(readConfigFiles=False, interruptible=threading.current_thread() is threading.main_thread())
     gmsh.option.setNumber("General.Terminal", 0)
     gmsh.model.add("magran")
     try:

@@ -102,6 +102,9 @@ class AnalysisContext:
     damping_tau_s : float | None
     elastic : dict | None
         Bead material of the run: ``{"name", "E", "nu", "rho"}`` (Pa, -, kg/m^3).
+    dispersion : dynamics.dispersion.ChainDispersion | None
+        Infinite-chain dispersion of the run's own stiffnesses (substrate springs included); used
+        for the analytic curves unless ``analysis.F0`` asks for another load.
     notes : list of str
         Assumptions made (reported in the summary).
     """
@@ -117,6 +120,7 @@ class AnalysisContext:
     damping_tau_s: float | None = None
     elastic: dict | None = None
     notes: list = field(default_factory=list)
+    dispersion: Any = None
 
 
 def context_from_dataset(ds) -> AnalysisContext:
@@ -340,6 +344,8 @@ def chain_branches(ctx: AnalysisContext, opts: dict, F0: float | None = None):
             return None
     if F0 is None:
         F0 = opts.get("F0")
+    if F0 is None and ctx.dispersion is not None:
+        return ctx.dispersion
     if F0 is None and ctx.contact_loads_N is not None and np.all(ctx.contact_loads_N > 0):
         F0 = float(np.mean(ctx.contact_loads_N))
     if F0 is None:
@@ -449,6 +455,13 @@ def context_from_summary(ctx: AnalysisContext, summary: Mapping[str, Any] | None
         if ctx.radius_m is None and "radius" in lay:
             ctx.radius_m = float(lay["radius"])
             ctx.spacing_m = ctx.spacing_m or 2 * ctx.radius_m
+    st = summary.get("chain_stiffness")
+    if ctx.dispersion is None and isinstance(st, Mapping) and st.get("K_S", 0) > 0 and ctx.radius_m and ctx.elastic:
+        from dynamics.dispersion import chain_dispersion
+        from dynamics.structures import ChainStiffness
+
+        ctx.dispersion = chain_dispersion(ChainStiffness(**{k: float(v) for k, v in st.items()}), ctx.radius_m,
+                                          ctx.elastic["rho"], n_k=401)
     return ctx
 
 

@@ -270,6 +270,13 @@ def run_simulation(scene: Mapping[str, Any], *, base_dir: str | Path = ".") -> t
     opts = simulation_options(sim_sec)
     res = td.simulate(net, drive, drive_direction=direction, **opts)
     ds, summary = res.dataset, dict(res.summary)
+    # the run's own interior stiffnesses, so analyses draw the matching infinite-chain branches
+    ca = [c for c in net.contacts if c.j >= 0]
+    cs = [c for c in net.contacts if c.j < 0]
+    med = lambda items, name: float(np.median([getattr(c, name) for c in items])) if items else 0.0  # noqa: E731
+    summary["chain_stiffness"] = {"K_N": med(ca, "k_n"), "K_S": med(ca, "k_s"), "K_T": med(ca, "k_t"),
+                                  "Kt_N": med(cs, "k_n"), "Kt_S": med(cs, "k_s"), "Kt_T": med(cs, "k_t"),
+                                  "F0": med(ca, "load"), "F": med(cs, "load")}
     summary.update({"layout": layout, "delta0_driven_contact": delta0,
                     "drive": drive.describe(), "amplitude": float(drive.amplitude),
                     "amplitude_ratio": float(drive.amplitude) / delta0})

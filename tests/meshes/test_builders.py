@@ -167,3 +167,25 @@ def test_bad_geometry_values():
         Sphere("s", (0, 0), 1e-3)
     c = Cylinder("m", (0, 0, 0), (0, 2, 0), 4e-3, 10e-3)
     assert c.axis == (0.0, 1.0, 0.0)
+
+
+def test_meshing_works_outside_the_main_thread():
+    """Sweeps mesh inside dask worker threads: gmsh must not install its SIGINT handler there."""
+    import threading
+
+    from meshes.builders import build_mesh
+    from meshes.geometry import Sphere
+
+    out = {}
+
+    def work():
+        try:
+            out["mesh"] = build_mesh([Sphere(center=(0, 0, 0), diameter=0.01, name="b")], "axisym", resolution=0.5)
+        except Exception as exc:  # reported below
+            out["error"] = exc
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join()
+    assert "error" not in out, out.get("error")
+    assert out["mesh"].mesh.t.shape[1] > 10
