@@ -58,14 +58,23 @@ def _outer_radius(scene, bodies, points, kelvin):
 
 
 def run(args) -> int:
-    from magnetics.fem import solve_scene
-    from pipelines.geometry_scene import field_inputs, load_geometry
+    from pathlib import Path
+
+    from magnetics.fem import SoftMagnetic, solve_scene
+    from pipelines.forces_stage import prepare_scene
+    from pipelines.geometry_scene import field_inputs
+    from pipelines.scene_io import load_toml
 
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        scene = load_geometry(args.scene)
+        doc = load_toml(args.scene)
+        doc.pop("forces", None)
+        # [layout] and nonlinear beads (bh = "440C" or a table) as in magran forces / run
+        scene, laws, _layout = prepare_scene(doc, Path(args.scene).parent)
         bodies, mats, Ba = field_inputs(scene)
+        for name, law in laws.items():
+            mats[name] = SoftMagnetic(law, name=name)
     for w in caught:
         sys.stderr.write(f"magran field: warning: {w.message}\n")
     points = parse_points(args.points)
