@@ -56,7 +56,7 @@ def parse_set(spec: str) -> SweepAxis:
             raise ValueError(f"--set {spec!r}: a range is a:b:n with numbers a, b and an integer n >= 1") from None
         if n < 1:
             raise ValueError(f"--set {spec!r}: n = {n} must be >= 1")
-        return SweepAxis(key, tuple(float(v) for v in np.linspace(a, b, n)))
+        return SweepAxis(key, tuple(float(np.round(v, 12)) for v in np.linspace(a, b, n)))  # 1.32, not 1.3199999999999998
     vals = []
     for tok in rhs.split(","):
         tok = tok.strip()
