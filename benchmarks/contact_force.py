@@ -134,7 +134,7 @@ def plot(out, path):
     import matplotlib.pyplot as plt
 
     S = out["studies"]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 6.2))
     ax = axes[0]
     style = {"3d-linear-gap": ("C3", "o-", "3D linear mu=700, h=gap/2"),
              "3d-linear-gap-fine": ("C3", "x", "3D linear, h=gap/6 (check)"),
@@ -151,7 +151,7 @@ def plot(out, path):
     ax.set_title("F0 versus gap (mesh resolves the gap)")
     ax.invert_xaxis()
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     ax = axes[1]
     style = {"3d-linear-contact": ("C3", "o-", "3D linear mu=700, touching"),
              "3d-sat-contact": ("C0", "s-", "3D 440C saturating, touching"),
@@ -166,14 +166,14 @@ def plot(out, path):
     if lin:
         r = lin[-1]
         ax.annotate(f"linear limit needs h < 1 um;\npeak |B| in the bead {r['B_max_bead']:.0f} T (unphysical)",
-                    xy=(r["h_contact"] * 1e6, r["F0"]), xytext=(0.38, 0.72), textcoords="axes fraction", fontsize=8,
+                    xy=(r["h_contact"] * 1e6, r["F0"]), xytext=(0.45, 0.47), textcoords="axes fraction", fontsize=8,
                     arrowprops={"arrowstyle": "->", "color": "C3"})
     ax.set_xlabel("element size at the contact point (um)")
     ax.set_ylabel("|F0| (N)")
     ax.set_title("F0 at contact versus mesh size")
     ax.invert_xaxis()
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     fig.suptitle("Bead-bead load F0 (volume-weighted Maxwell stress). 3D: two 15.875 mm beads on alternating B1 magnets; "
                  "axisym: vertical stack B1 magnet / bead / bead", fontsize=10)
     fig.tight_layout()
