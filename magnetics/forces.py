@@ -272,7 +272,7 @@ def _volume_force(view: FieldView, positions, method: str):
     b_g = Basis(mesh, e1, elements=active, quadrature=(b_air.X, b_air.W))
     dg = np.asarray(b_g.interpolate(g).grad)  # (d, ne, nq), constant per element
     B = _air_B(view, b_air)
-    w = b_air.dx * _weight(view, b_air.global_coordinates().value)
+    w = b_air.dx * _weight(view, np.asarray(b_air.global_coordinates()))
     Fm = -np.sum(_stress_dot(B, dg) * w[None], axis=(1, 2))
     return _pad(view, Fm), touching, {"elements": int(active.size)}
 
@@ -325,8 +325,8 @@ def _surface_force(view: FieldView, positions, layers: int = 2):
         Bs.append((fb, _air_B(view, fb)))
     fb0, B0 = Bs[0]
     B = 0.5 * (B0 + Bs[1][1])
-    n = np.asarray(fb0.normals.value) * sign[None, :, None]
-    xq = fb0.global_coordinates().value
+    n = np.asarray(fb0.normals) * sign[None, :, None]
+    xq = np.asarray(fb0.global_coordinates())
     w = fb0.dx * _weight(view, xq)
     Fm = np.sum(_stress_dot(B, n) * w[None], axis=(1, 2))
     return _pad(view, Fm), False, {"facets": int(facets.size), "layers": layers}
