@@ -21,10 +21,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
-import os
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +31,7 @@ import numpy as np
 from . import __version__
 from .cache import StageCache
 from .materials import get_material
+from .outputs import atomic_directory, json_safe
 from .quantities import parse_quantity
 from .scene_io import check_keys, choice, load_toml
 
@@ -58,24 +55,6 @@ class Result:
     files: list = field(default_factory=list)
 
 
-def _clean(obj):
-    """JSON-safe copy (numpy -> Python, NaN/inf -> None)."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
-
-
-# --------------------------------------------------------------------------- scene handling
 def _as_scene(scene, base_dir):
     if isinstance(scene, (str, Path)):
         p = Path(scene)
@@ -324,9 +303,6 @@ def run(scene, out, *, base_dir=None, progress: bool = True, cache: StageCache |
     support = info["support"]
     cache = cache or StageCache(cache_dir)
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    tmp.chmod(0o755)
     stages = info["stages"]
     bar = None
     if progress:
@@ -347,79 +323,70 @@ def run(scene, out, *, base_dir=None, progress: bool = True, cache: StageCache |
             bar.update(1)
 
     try:
-        forces = None
-        if "field" in stages:
-            from . import magnetic_stage
-            step("field + forces")
-            t0 = time.perf_counter()
-            key_inputs = _sections(scene, ("model", "magnets", "beads", "external", "layout", "forces"))
-            key_inputs["gravity"] = support["gravity"]
-            forces = cache.get_or_compute("forces", key_inputs, lambda: magnetic_stage.compute(
-                scene, base_dir=base, gravity=support["gravity"]))
-            magnetic_stage.write_outputs(forces, scene, tmp)
-            summary["field"] = forces.get("summary", {})
-            res.forces = forces
-            done("field", t0)
-        step("loads")
-        t0 = time.perf_counter()
-        loads = loads_stage(scene, forces, support)
-        summary["loads"] = loads
-        done("loads", t0)
-        step("dispersion")
-        t0 = time.perf_counter()
-        disp = dispersion_stage(scene, loads, support)
-        from .plots import plot_dispersion
-        plot_dispersion(disp, tmp / "dispersion.png")
-        ds_sum = disp.summary()
-        summary["stiffness"] = ds_sum["stiffness"]
-        summary["eta"] = ds_sum["eta"]
-        summary["dispersion"] = {p: {"gaps_hz": v["gaps_hz"], "zgv": v["zgv"], "bands": v["bands"]}
-                                 for p, v in ds_sum["planes"].items()}
-        res.dispersion = disp
-        done("dispersion", t0)
-        if "simulate" in stages:
-            from .simulate_scene import run_simulation
-            step("time domain")
-            t0 = time.perf_counter()
-            sim_scene = _simulation_scene(scene, loads, support)
-            ds, sim_summary = run_simulation(sim_scene, base_dir=base)
-            ds.to_netcdf(tmp / "timeseries.nc")
-            if "analysis" not in stages:  # the analysis stage draws its own space-time map
-                from .commands.simulate import spacetime_map
-                spacetime_map(ds, tmp / "spacetime.png", str(scene["drive"].get("direction", "x")))
-            summary["summary"] = sim_summary
-            res.dataset = ds
-            done("simulate", t0)
-            if "analysis" in stages:
-                from .analysis_stage import run_analysis
-                step("analysis")
+        with atomic_directory(out) as tmp:
+            forces = None
+            if "field" in stages:
+                from . import magnetic_stage
+                step("field + forces")
                 t0 = time.perf_counter()
-                ana = run_analysis(ds, scene["analysis"], tmp, summary=sim_summary)
-                summary["analysis"] = ana
-                # the headline numbers sit where `magran simulate` puts them: in the run summary
-                summary["summary"].update({k: v for k, v in (ana or {}).items()
-                                           if k in ("h2_minima_sites", "h2_minima_predicted", "group_velocity_m_s")})
-                done("analysis", t0)
-        summary["timings_s"] = timings
-        summary["cache"] = {"hits": cache.hits, "misses": cache.misses, "directory": str(cache.directory)}
-        summary["seconds"] = time.perf_counter() - t_start
-        summary = _clean(summary)
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        if report:
-            from .report import write_report
-            write_report(tmp, summary, scene)
-        res.summary = summary
-        res.files = sorted(p.name for p in tmp.iterdir())
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            out.rename(old)
-            tmp.rename(out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+                key_inputs = _sections(scene, ("model", "magnets", "beads", "external", "layout", "forces"))
+                key_inputs["gravity"] = support["gravity"]
+                forces = cache.get_or_compute("forces", key_inputs, lambda: magnetic_stage.compute(
+                    scene, base_dir=base, gravity=support["gravity"]))
+                magnetic_stage.write_outputs(forces, scene, tmp)
+                summary["field"] = forces.get("summary", {})
+                res.forces = forces
+                done("field", t0)
+            step("loads")
+            t0 = time.perf_counter()
+            loads = loads_stage(scene, forces, support)
+            summary["loads"] = loads
+            done("loads", t0)
+            step("dispersion")
+            t0 = time.perf_counter()
+            disp = dispersion_stage(scene, loads, support)
+            from .plots import plot_dispersion
+            plot_dispersion(disp, tmp / "dispersion.png")
+            ds_sum = disp.summary()
+            summary["stiffness"] = ds_sum["stiffness"]
+            summary["eta"] = ds_sum["eta"]
+            summary["dispersion"] = {p: {"gaps_hz": v["gaps_hz"], "zgv": v["zgv"], "bands": v["bands"]}
+                                     for p, v in ds_sum["planes"].items()}
+            res.dispersion = disp
+            done("dispersion", t0)
+            if "simulate" in stages:
+                from .simulate_scene import run_simulation
+                step("time domain")
+                t0 = time.perf_counter()
+                sim_scene = _simulation_scene(scene, loads, support)
+                ds, sim_summary = run_simulation(sim_scene, base_dir=base)
+                ds.to_netcdf(tmp / "timeseries.nc")
+                if "analysis" not in stages:  # the analysis stage draws its own space-time map
+                    from .commands.simulate import spacetime_map
+                    spacetime_map(ds, tmp / "spacetime.png", str(scene["drive"].get("direction", "x")))
+                summary["summary"] = sim_summary
+                res.dataset = ds
+                done("simulate", t0)
+                if "analysis" in stages:
+                    from .analysis_stage import run_analysis
+                    step("analysis")
+                    t0 = time.perf_counter()
+                    ana = run_analysis(ds, scene["analysis"], tmp, summary=sim_summary)
+                    summary["analysis"] = ana
+                    # the headline numbers sit where `magran simulate` puts them: in the run summary
+                    summary["summary"].update({k: v for k, v in (ana or {}).items()
+                                               if k in ("h2_minima_sites", "h2_minima_predicted", "group_velocity_m_s")})
+                    done("analysis", t0)
+            summary["timings_s"] = timings
+            summary["cache"] = {"hits": cache.hits, "misses": cache.misses, "directory": str(cache.directory)}
+            summary["seconds"] = time.perf_counter() - t_start
+            summary = json_safe(summary)
+            (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+            if report:
+                from .report import write_report
+                write_report(tmp, summary, scene)
+            res.summary = summary
+            res.files = sorted(p.name for p in tmp.iterdir())
     finally:
         if bar is not None:
             bar.close()

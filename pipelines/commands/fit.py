@@ -20,12 +20,11 @@ from __future__ import annotations
 import ast
 import json
 import math
-import os
 import re
-import shutil
-import tempfile
 import time
 from pathlib import Path
+
+from ..outputs import atomic_directory, json_safe
 
 import numpy as np
 
@@ -101,23 +100,6 @@ def _positive(value, name, unit):
     return value
 
 
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
-# ------------------------------------------------------------------------------------------
-# reading records
-# ------------------------------------------------------------------------------------------
 def drive_from_description(desc: dict, actuator=None):
     """Rebuild a drive from ``drive.describe()`` (stored by ``magran simulate``); a sampled
     drive is taken from the recorded actuator signal ``actuator`` = (t, u) when given."""
@@ -408,32 +390,18 @@ def run(args) -> int:
         summary, res = _time_domain_mode(args)
         mode = "time-domain"
     summary = dict(summary, mode=mode, seconds=time.perf_counter() - t0)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    try:
-        tmp.chmod(0o755)
+    with atomic_directory(Path(args.out)) as tmp:
         if not args.no_plot:
             if mode == "band-edge":
                 plot_band_edge_fit(res, tmp / "fit.png")
             else:
                 plot_time_fit(res[0], res[1], tmp / "fit.png")
         summary["files"] = sorted([p.name for p in tmp.iterdir()] + ["fit.json"])
-        (tmp / "fit.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            out.rename(old)
-            tmp.rename(out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        (tmp / "fit.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
     keys = (("Kt_S", "Kt_S_sigma", "roughness", "roughness_sigma", "band_edge_hz", "edge_model_hz", "Kt_S_hertz", "method")
             if mode == "band-edge" else
             ("F0", "F0_sigma", "tau", "tau_sigma", "scale", "scale_sigma", "residual", "noise_rms", "method"))
     brief = {k: summary.get(k) for k in keys if k in summary and not (k.startswith("scale") and summary[k] is None)}
     brief["seconds"] = summary["seconds"]
-    print(json.dumps(_clean(brief)))
+    print(json.dumps(json_safe(brief)))
     return 0

@@ -9,11 +9,9 @@ leaves files that look complete.
 from __future__ import annotations
 
 import json
-import math
-import os
-import shutil
-import tempfile
 from pathlib import Path
+
+from ..outputs import atomic_directory, json_safe
 
 NAME = "simulate"
 HELP = "time-domain response of a chain/network to a drive (linear or Hertz-nonlinear)"
@@ -23,22 +21,6 @@ def add_arguments(parser) -> None:
     parser.add_argument("scene", help="scene file (TOML) with [layout], [loads], [drive], [simulate]")
     parser.add_argument("--out", required=True, help="output directory (created; replaced if it holds a previous run)")
     parser.add_argument("--no-plot", action="store_true", help="skip the spatio-temporal map")
-
-
-def _clean(obj):
-    """JSON-safe copy (NaN/inf -> None, numpy scalars -> float)."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
-        try:
-            obj = obj.item()
-        except (ValueError, AttributeError):
-            return [_clean(v) for v in obj.tolist()]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def spacetime_map(ds, path, drive_direction: str = "x") -> None:
@@ -83,10 +65,7 @@ def run(args) -> int:
         parse_analysis_section(scene["analysis"])
     ds, summary = run_simulation(scene, base_dir=scene_path.parent)
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    try:
-        tmp.chmod(0o755)  # mkdtemp makes it private; the result is an ordinary directory
+    with atomic_directory(out) as tmp:
         ds.to_netcdf(tmp / "timeseries.nc")
         if not args.no_plot:
             spacetime_map(ds, tmp / "spacetime.png", str(scene.get("drive", {}).get("direction", "x")))
@@ -94,17 +73,7 @@ def run(args) -> int:
             from ..analysis_stage import run_analysis
             summary = dict(summary, **run_analysis(ds, scene["analysis"], tmp, plots=not args.no_plot))
         summary = dict(summary, scene=str(scene_path), files=sorted(p.name for p in tmp.iterdir()) + ["summary.json"])
-        (tmp / "summary.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            out.rename(old)
-            tmp.rename(out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        (tmp / "summary.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
     s = summary
     drift = s.get("energy_relative_drift")
     print(f"simulate: {s['model']} model, {s['integrator']} ({s['kernel']}), {s['dofs']} DOFs ({s['n_dofs']}), "
