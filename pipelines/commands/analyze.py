@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import os
 import re
 import sys
 from pathlib import Path
@@ -123,15 +122,12 @@ def run(args) -> int:
     ds = _load(path)
     section = build_section(args)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    done = out / "summary.json"
-    if done.exists():
-        done.unlink()  # a stale summary must not vouch for this run's files
-    summary = run_analysis(ds, section, out, plots=not args.no_plots)
-    summary = {"data": str(path), **summary}
-    tmp = out / "summary.json.part"
-    tmp.write_text(json.dumps(summary, indent=2, default=float))
-    os.replace(tmp, done)
+    from ..outputs import atomic_directory, json_safe
+
+    with atomic_directory(out) as tmp:  # a failed analysis leaves no figures that look complete
+        summary = run_analysis(ds, section, tmp, plots=not args.no_plots)
+        summary = {"data": str(path), **summary}
+        (tmp / "summary.json").write_text(json.dumps(json_safe(summary), indent=2, default=float))
     for w in summary["analysis"].get("warnings", []):
         sys.stderr.write(f"magran analyze: warning: {' '.join(w.split())}\n")
     keys = [k for k in ("dispersion_map", "group_velocity", "harmonics", "spectrum", "complex_k") if k in summary["analysis"]]
