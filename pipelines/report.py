@@ -44,6 +44,23 @@ def write_report(out_dir: str | Path, summary: Mapping[str, Any], scene: Mapping
              f"<p class='meta'>magran {html.escape(str(summary.get('magran_version')))} &middot; scene "
              f"<code>{html.escape(str(summary.get('scene')))}</code> &middot; stages: {', '.join(summary.get('stages', []))}"
              f" &middot; total {summary.get('seconds', 0):.3g} s</p>"]
+    # headline: what the run found, before the details
+    head = []
+    loads = summary.get("loads") or {}
+    if loads:
+        src = loads.get("source") or {}
+        head.append(f"Bead-bead load F0 = {loads.get('F0', float('nan')):.3g} N ({src.get('F0', '?')})"
+                    + (f", bead-support load F = {loads['F']:.3g} N ({src.get('F', '?')})" if loads.get("F") else ", free chain"))
+    for plane, d in (summary.get("dispersion") or {}).items():
+        gaps = ", ".join(f"{lo / 1e3:.3g}&ndash;{hi / 1e3:.3g} kHz" for lo, hi in d.get("gaps_hz", [])) or "none"
+        zgv = "; ZGV at " + ", ".join(f"{z['f_hz'] / 1e3:.3g} kHz (k = {z['k']:.2f} &pi;/a)" for z in d["zgv"]) if d.get("zgv") else ""
+        head.append(f"{html.escape(plane)} plane: complete gaps {gaps}{zgv}")
+    sim = summary.get("summary") or {}
+    if sim:
+        head.append(f"Time domain: {sim.get('model')} model, {sim.get('n_dofs', '?')} DOFs, {sim.get('steps', '?')} steps "
+                    f"of {sim.get('dt', float('nan')):.3g} s ({sim.get('integrator')}) in {sim.get('seconds', float('nan')):.3g} s")
+    if head:
+        parts.append("<div class='head'><ul>" + "".join(f"<li>{h}</li>" for h in head) + "</ul></div>")
     tim = summary.get("timings_s") or {}
     if tim:
         parts.append("<h2>Run time per stage</h2>" + _table([[k, f"{v:.3g} s"] for k, v in tim.items()], ["stage", "wall time"]))
@@ -102,7 +119,7 @@ def write_report(out_dir: str | Path, summary: Mapping[str, Any], scene: Mapping
     style = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
              "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:left}"
              "th{background:#f3f3f3}img{max-width:100%;border:1px solid #ddd}figure{margin:1.5em 0}"
-             "figcaption{color:#555;font-size:.9em}.meta{color:#666}pre{background:#f7f7f7;padding:.6em;overflow-x:auto}")
+             "figcaption{color:#555;font-size:.9em}.meta{color:#666}.head{background:#eef5ff;border:1px solid #bcd;padding:.2em 1em;margin:1em 0}pre{background:#f7f7f7;padding:.6em;overflow-x:auto}")
     doc = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>magran report</title><style>{style}</style></head>"
            f"<body>{''.join(parts)}</body></html>\n")
     path = out_dir / "report.html"

@@ -336,7 +336,7 @@ def run(scene, out, *, base_dir=None, progress: bool = True, cache: StageCache |
                 magnetic_stage.write_outputs(forces, scene, tmp)
                 summary["field"] = forces.get("summary", {})
                 res.forces = forces
-                done("field", t0)
+                done("field (cached)" if cache.hits and cache.hits[-1] == "forces" else "field", t0)
             step("loads")
             t0 = time.perf_counter()
             loads = loads_stage(scene, forces, support)
