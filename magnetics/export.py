@@ -133,3 +133,49 @@ def plot_field_png(sol, path, *, n: int = 160, margin: float = 1.0) -> Path:
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+def render_field_3d(vtu_path, path, *, window_size=(900, 700)) -> Path:
+    """Off-screen pyvista view of a 3D field VTU: |B| (log scale) on the body surfaces and on the
+    mid plane z = const through the bodies, for ParaView-style inspection without ParaView.
+
+    Bodies are the cells with mu_r != 1 (magnets and beads); the plane is clipped to the bodies'
+    bounding box enlarged by its size on each side.
+    """
+    import pyvista as pv
+
+    path = Path(path)
+    grid = pv.read(str(vtu_path))
+    if grid.n_cells == 0 or "absB_T" not in grid.cell_data or "mu_r" not in grid.cell_data:
+        raise ValueError(f"{vtu_path}: not a magran field VTU (needs cell data absB_T and mu_r)")
+    bodies = grid.threshold(value=(1.0 + 1e-6, float(np.max(grid.cell_data["mu_r"])) + 1.0), scalars="mu_r")
+    if bodies.n_cells == 0:
+        raise ValueError(f"{vtu_path}: no body cells (mu_r != 1) to draw")
+    xmin, xmax, ymin, ymax, zmin, zmax = bodies.bounds
+    size = max(xmax - xmin, ymax - ymin, zmax - zmin)
+    box = (xmin - size, xmax + size, ymin - size, ymax + size, zmin - size, zmax + size)
+    plane = grid.clip_box(box, invert=False).slice(normal="z", origin=(0.5 * (xmin + xmax), 0.5 * (ymin + ymax), 0.5 * (zmin + zmax)))
+    vals = np.asarray(grid.cell_data["absB_T"])
+    vmax = float(np.percentile(vals, 99.9)) or 1.0
+    clim = (max(vmax * 1e-3, 1e-9), vmax)
+    pl = pv.Plotter(off_screen=True, window_size=window_size)
+    bar = {"title": "B magnitude (T)", "fmt": "%.2g", "color": "white"}
+    pl.add_mesh(plane, scalars="absB_T", log_scale=True, clim=clim, cmap="viridis", scalar_bar_args=bar)
+    pl.add_mesh(bodies.extract_surface(), scalars="absB_T", log_scale=True, clim=clim, cmap="viridis",
+                show_scalar_bar=False, smooth_shading=False)
+    pl.add_text("flux density magnitude on the bodies and on the mid plane z = const (3D model)", font_size=10,
+                color="white")
+    # thesis axes: y is vertical, so look from the front-right and above with y up
+    c = np.array([0.5 * (xmin + xmax), 0.5 * (ymin + ymax), 0.5 * (zmin + zmax)])
+    d = 3.2 * size
+    pl.camera_position = [tuple(c + d * np.array([0.55, 0.45, 1.0])), tuple(c), (0.0, 1.0, 0.0)]
+    pl.set_background("black")
+    tmp = _atomic_path(path)
+    try:
+        pl.screenshot(str(tmp))
+        os.replace(tmp, path)
+    finally:
+        pl.close()
+        if tmp.exists():
+            tmp.unlink()
+    return path

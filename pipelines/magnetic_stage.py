@@ -37,7 +37,7 @@ def compute(scene: Mapping[str, Any], *, base_dir=".", gravity: bool | None = No
     ``contacts``, optional ``F0_infinite``, ``check``) plus ``summary`` (model, reason, dofs,
     seconds, method, refinement check) and ``files`` {name: bytes} (field.vtu, field.png).
     """
-    from magnetics.export import plot_field_png, write_vtu
+    from magnetics.export import plot_field_png, render_field_3d, write_vtu
 
     t0 = time.perf_counter()
     opts = _options(scene, gravity)
@@ -47,7 +47,11 @@ def compute(scene: Mapping[str, Any], *, base_dir=".", gravity: bool | None = No
     with tempfile.TemporaryDirectory() as td:
         write_vtu(sol, Path(td) / "field.vtu")
         plot_field_png(sol, Path(td) / "field.png")
-        for name in ("field.vtu", "field.png"):
+        names = ["field.vtu", "field.png"]
+        if sol.model == "3d":  # a perspective view of the 3D solution (pyvista, off-screen)
+            render_field_3d(Path(td) / "field.vtu", Path(td) / "field_3d.png")
+            names.append("field_3d.png")
+        for name in names:
             files[name] = (Path(td) / name).read_bytes()
     check = res.get("check") or {}
     res["summary"] = {"model": res["model"], "reason": res["reason"], "dofs": res["dofs"], "method": res["method"],

@@ -10,6 +10,7 @@ from typing import Any, Mapping
 
 FIGURE_TITLES = {
     "field.png": "Magnetic flux density |B| on the symmetry plane, with field lines",
+    "field_3d.png": "Perspective view of |B| on the bodies and on the mid plane (3D model, pyvista)",
     "dispersion.png": "Dispersion of the infinite chain (branches coloured by polarisation, complete gaps shaded)",
     "spacetime.png": "Spatio-temporal map of the finite structure",
     "space_time.png": "Spatio-temporal map of the finite structure",

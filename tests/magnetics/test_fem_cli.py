@@ -92,3 +92,18 @@ def test_high_remanence_warns(tmp_path, capsys):
     assert code == 0
     assert "warning" in err and "1.6" in err
     assert json.loads(out)["B"][0][1] > 0
+
+
+def test_render_field_3d_refuses_a_foreign_vtu(tmp_path):
+    """The 3D view needs magran's cell data (absB_T, mu_r): another VTU is a clear error."""
+    import meshio
+    import numpy as np
+    import pytest
+
+    from magnetics.export import render_field_3d
+
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
+    meshio.Mesh(pts, [("tetra", np.array([[0, 1, 2, 3]]))]).write(str(tmp_path / "x.vtu"))
+    with pytest.raises(ValueError, match="not a magran field VTU"):
+        render_field_3d(tmp_path / "x.vtu", tmp_path / "x.png")
+    assert not (tmp_path / "x.png").exists()

@@ -182,6 +182,7 @@ def test_run_from_magnet_geometry_free_chain_B2(tmp_path):
     assert r1.summary["loads"]["source"]["F0"] == "fem"
     assert 0.85 <= F0 <= 1.15
     assert (tmp_path / "a" / "field.vtu").stat().st_size > 0 and (tmp_path / "a" / "field.png").is_file()
+    assert (tmp_path / "a" / "field_3d.png").stat().st_size > 20_000  # pyvista off-screen view of the 3D model
     scene2 = dict(scene, drive=sim["drive"], simulate=dict(sim["simulate"], duration="2 ms", count=12))
     r2 = run(scene2, tmp_path / "b", progress=False, cache=cache)
     assert "forces" in r2.summary["cache"]["hits"]
