@@ -48,9 +48,14 @@ def compute(scene: Mapping[str, Any], *, base_dir=".", gravity: bool | None = No
         write_vtu(sol, Path(td) / "field.vtu")
         plot_field_png(sol, Path(td) / "field.png")
         names = ["field.vtu", "field.png"]
+        view_3d = None
         if sol.model == "3d":  # a perspective view of the 3D solution (pyvista, off-screen)
-            render_field_3d(Path(td) / "field.vtu", Path(td) / "field_3d.png")
-            names.append("field_3d.png")
+            try:
+                render_field_3d(Path(td) / "field.vtu", Path(td) / "field_3d.png")
+                names.append("field_3d.png")
+                view_3d = "field_3d.png"
+            except Exception as exc:  # no OpenGL on this machine: the data are complete without the view
+                view_3d = f"not rendered ({type(exc).__name__}: {exc})"
         for name in names:
             files[name] = (Path(td) / name).read_bytes()
     check = res.get("check") or {}
@@ -58,7 +63,7 @@ def compute(scene: Mapping[str, Any], *, base_dir=".", gravity: bool | None = No
                       "resolution": res["resolution"], "newton_iterations": res.get("newton_iterations", 0),
                       "refinement_check": ("change %.3g N of %.3g N (tolerance %g)" % (check["max_change"], check["scale"], check["tolerance"])
                                            if check else "off"),
-                      "F0_infinite": res.get("F0_infinite"), "seconds": time.perf_counter() - t0}
+                      "F0_infinite": res.get("F0_infinite"), "view_3d": view_3d, "seconds": time.perf_counter() - t0}
     res["files"] = files
     return res
 
