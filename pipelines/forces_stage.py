@@ -46,7 +46,9 @@ def forces_options(doc, *, method=None, tolerance=None, no_check=False):
     gaps = [parse_quantity(g, "length", key=f"forces.infinite_gaps[{k}]") for k, g in enumerate(gaps)]
     if any(g < 0 for g in gaps) or any(b >= a for a, b in zip(gaps, gaps[1:])):
         raise ValueError(f"forces.infinite_gaps = {gaps!r}: gaps must be >= 0 and strictly decreasing")
-    return {"method": method, "tolerance": tol, "refine": refine, "contact_refinement": cref, "check": check,
+    from pipelines.materials import scene_bead_material
+
+    return {"method": method, "tolerance": tol, "bead_density": scene_bead_material(doc).rho, "refine": refine, "contact_refinement": cref, "check": check,
             "gravity": gravity, "infinite": infinite, "infinite_gaps": gaps}
 
 
@@ -129,8 +131,7 @@ def compute_forces(scene, laws, layout, opts, resolution: float | None = None, d
     bead_F = np.array([forces[p].force for p in bead_pos]).reshape(-1, 3)
     masses = None
     if opts["gravity"]:
-        from pipelines.materials import get_material
-        rho = get_material("440C").rho
+        rho = opts["bead_density"]
         masses = [rho * math.pi / 6 * b.body.diameter ** 3 for b in scene.beads]
     normals = (0.0, 1.0, 0.0)
     sup = support_loads(bead_F, normals=normals, masses=masses) if len(bead_F) else []

@@ -89,3 +89,9 @@ def with_overrides(m: Material, overrides: Mapping[str, float]) -> Material:
     if bad:
         raise ValueError(f"material override {bad[0]!r} is unknown; allowed: {', '.join(sorted(allowed))}")
     return replace(m, **dict(overrides)) if overrides else m
+
+
+def scene_bead_material(scene) -> Material:
+    """Bead material named by a scene: ``layout.material``, else ``layout.bead.material``, else 440C."""
+    lay = scene.get("layout", {}) or {}
+    return get_material(lay.get("material") or (lay.get("bead") or {}).get("material") or "440C")

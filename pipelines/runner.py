@@ -30,7 +30,7 @@ import numpy as np
 
 from . import __version__
 from .cache import StageCache
-from .materials import get_material
+from .materials import get_material, scene_bead_material
 from .outputs import atomic_directory, json_safe
 from .quantities import parse_quantity
 from .scene_io import check_keys, choice, load_toml
@@ -143,12 +143,6 @@ def validate_scene(scene: Mapping[str, Any], *, base_dir: str | Path = ".") -> d
 
 
 # --------------------------------------------------------------------------- stages
-def _bead_material(scene):
-    lay = scene.get("layout", {}) or {}
-    name = lay.get("material") or (lay.get("bead") or {}).get("material") or "440C"
-    return get_material(name)
-
-
 def _bead_radius(scene, forces=None):
     lay = scene.get("layout")
     if lay and "diameter" in lay:
@@ -216,7 +210,7 @@ def dispersion_stage(scene, loads, support):
     from dynamics.dispersion import chain_dispersion
     from dynamics.structures import ChainStiffness
 
-    mat = _bead_material(scene)
+    mat = scene_bead_material(scene)
     R = _bead_radius(scene)
     sub = get_material(support["substrate_material"])
     gl = scene.get("loads") or {}
@@ -368,10 +362,12 @@ def run(scene, out, *, base_dir=None, progress: bool = True, cache: StageCache |
                 res.dataset = ds
                 done("simulate", t0)
                 if "analysis" in stages:
-                    from .analysis_stage import run_analysis
+                    from .analysis_stage import context_from_dataset, run_analysis
                     step("analysis")
                     t0 = time.perf_counter()
-                    ana = run_analysis(ds, scene["analysis"], tmp, summary=sim_summary)
+                    ctx = context_from_dataset(ds)
+                    ctx.dispersion = disp  # the branches computed above, not a second solve
+                    ana = run_analysis(ds, scene["analysis"], tmp, context=ctx, summary=sim_summary)
                     summary["analysis"] = ana
                     # the headline numbers sit where `magran simulate` puts them: in the run summary
                     summary["summary"].update({k: v for k, v in (ana or {}).items()

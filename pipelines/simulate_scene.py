@@ -52,7 +52,7 @@ from dynamics import drives as dr
 from dynamics import structures as st
 from dynamics import timedomain as td
 
-from .materials import get_material
+from .materials import get_material, scene_bead_material
 from .quantities import parse_quantity
 from .scene_io import check_keys, choice, require
 
@@ -107,8 +107,7 @@ def build_network(scene: Mapping[str, Any]):
     if not diameter > 0:
         raise ValueError(f"layout.diameter = {lay['diameter']!r} is not allowed; must be > 0")
     R = 0.5 * diameter
-    mat_name = lay.get("material") or (lay.get("bead") or {}).get("material") or "440C"
-    mat = get_material(mat_name)
+    mat = scene_bead_material(scene)
     loads = scene.get("loads")
     if loads is None:
         raise ValueError("missing section [loads]: give loads.F0 (N) (taking loads from the force stage is not wired into 'simulate' yet)")
