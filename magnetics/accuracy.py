@@ -284,9 +284,18 @@ def richardson(levels: Sequence[tuple], *, dim: int, assumed_order: float, toler
                 p = assumed_order
                 extrap = float(q3[2] + d1 / (r12 ** p - 1.0))
                 err_prev = abs(d0) / (r01 ** p - 1.0) / r12 ** p
-                err = safety * max(abs(extrap - q3[2]), abs(d1), err_prev)
+                # changes that do not shrink by the refinement (observed order below the range:
+                # a logarithmically growing or diverging quantity, e.g. the contact force of two
+                # linear permeable bodies) must not pass on the size of the last change alone: the
+                # geometric tail of the changes bounds the remaining error, infinite when they do
+                # not decrease
+                ratio = abs(d1 / d0)
+                tail = math.inf if ratio >= 1.0 else abs(d1) * ratio / (1.0 - ratio)
+                err = safety * max(abs(extrap - q3[2]), abs(d1), err_prev, tail)
                 method = (f"Richardson, {len(lv)} levels: observed order outside {order_range}, assumed order "
-                          f"{assumed_order:g} on the last two pairs, safety {safety:g}")
+                          f"{assumed_order:g} on the last two pairs, safety {safety:g}"
+                          + (f", changes shrinking by only {ratio:.2g} per level (geometric tail)"
+                             if ratio > 0.5 else ""))
         else:
             # the middle value is an extremum: when the last two values straddle the limit, the
             # last change bounds the finest error (|q2 - q1| >= |q2 - Q|)

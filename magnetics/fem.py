@@ -602,6 +602,52 @@ class FieldSolution:
         B = MU0 * mu[None] * H + br[:, e]
         return self._model_to_thesis(B, P) * factor
 
+    def B_mean(self, points, radii, *, n_radial: int = 8, n_directions: int = 128) -> np.ndarray:
+        """Flux density (n, 3) T at thesis points (n, 3) m from its mean over a ball around each point.
+
+        In a region free of sources and of uniform linear permeability (air, a uniformly
+        magnetised linear magnet, a linear soft body) every Cartesian component of B is harmonic,
+        so its mean over any ball inside the region equals its value at the centre (Gauss's
+        mean-value theorem; e.g. Evans, *Partial Differential Equations*, 2nd ed., Sec. 2.2.2).
+        The mean of the raw element gradient over a ball of a few elements' radius cancels the
+        element-scale oscillation of the pointwise gradient: an "extraction" of a point value
+        from a smooth functional of the solution (Babuska & Miller, IJNME 20 (1984) 1085), which
+        converges much faster than the point value and regularly enough for Richardson
+        extrapolation (measured: benchmarks/peer_fem.py, case a).
+
+        Parameters
+        ----------
+        points : (n, 3) m
+        radii : (n,) m
+            Ball radius per point; each ball must lie inside ONE such region (and inside the
+            meshed air ball). A radius 0 returns the recovered point value (:meth:`B`).
+        n_radial, n_directions : int
+            Quadrature: Gauss-Legendre in the radius (weight r^2) x quasi-uniform (Fibonacci)
+            directions.
+        """
+        P = np.atleast_2d(np.asarray(points, float))
+        rho = np.broadcast_to(np.asarray(radii, float), (P.shape[0],)).copy()
+        if P.shape[1] != 3 or not np.all(np.isfinite(rho)) or np.any(rho < 0):
+            raise ValueError("B_mean: points must be (n, 3) and radii (n,) finite lengths >= 0 (m)")
+        xg, wg = np.polynomial.legendre.leggauss(int(n_radial))
+        s = 0.5 * (xg + 1.0)
+        ws = 0.5 * wg * 3.0 * s ** 2          # mean over the unit ball: int_0^1 3 s^2 ds = 1
+        k = np.arange(int(n_directions)) + 0.5
+        th = np.arccos(1.0 - 2.0 * k / n_directions)
+        ph = np.pi * (1.0 + 5.0 ** 0.5) * k
+        dirs = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+        Q = (s[:, None, None] * dirs[None]).reshape(-1, 3)
+        W = np.repeat(ws, dirs.shape[0]) / dirs.shape[0]
+        out = np.empty_like(P)
+        ball = rho > 0
+        if np.any(~ball):
+            out[~ball] = self.B(P[~ball])
+        if np.any(ball):
+            X = P[ball, None, :] + rho[ball, None, None] * Q[None]
+            Bq = self.B(X.reshape(-1, 3), recovered=False).reshape(X.shape)
+            out[ball] = np.einsum("nqc,q->nc", Bq, W)
+        return out
+
     def B_on_line(self, start, end, n=101):
         """Points (n, 3) evenly spaced from ``start`` to ``end`` (m) and B there (n, 3), T."""
         s = np.linspace(0.0, 1.0, n)[:, None]

@@ -557,6 +557,27 @@ def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), m
     unit = "N/m" if dim == "planar" and depth is None else "N"
     fscale = depth if depth is not None else 1.0
     linear_touching_hint = _linear_contact(bodies, mats)
+    singular = _singular_contacts(bodies, mats)
+    singular_beads = {bead_names.index(n) for pair in singular for n in pair}
+    singular_quantities = []
+    for i, j in contacts:
+        if any({bead_names[i], bead_names[j]} == set(pair) for pair in singular):
+            singular_quantities.append(f"F0 of contact ({i}, {j})")
+    for k in sorted(singular_beads):
+        if bead_names[k] in gated:
+            singular_quantities.append(f"the force on bead {k} ({bead_names[k]})")
+        if supports:
+            singular_quantities.append(f"F_support of bead {k}")
+    if singular_quantities and not accuracy.accept_unconverged:
+        a, b = singular[0]
+        raise NotConvergedError(
+            f"{singular_quantities[0]} has no mesh-converged value: beads {a!r} and {b!r} have a linear mu_r "
+            f"(>= {SINGULAR_MU_R:g}) and touch at a point, where the flux crowds into a spot ~ radius / mu_r and "
+            "the force grows as the contact elements shrink (docs/magnetics_forces.md, section 4); its limit is "
+            "reached only with sub-micrometre elements and describes steel carrying hundreds of tesla. Use a "
+            "saturating B-H curve (bh = \"440C\") or a gap; accept_unconverged returns the mesh-dependent numbers "
+            "marked unverified",
+            quantity=singular_quantities[0], budget="not attempted: no mesh limit")
 
     levels = []
     budget_note = ""
@@ -570,6 +591,8 @@ def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), m
         levels.append(lv)
         ests = _estimates(levels, dim_mesh, order, tol, names, bead_names, contacts, normal, bead_masses, fscale,
                           unit, bodies, dim)
+        if singular:
+            ests = _mark_singular(ests, singular)
         gate = _gated(ests, gated, supports)
         if progress is not None:
             worst = max(gate, key=lambda q: q[1].error / max(q[1].tolerance, 1e-300)) if gate else None
@@ -613,6 +636,38 @@ def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), m
         resolution=fin["resolution"], timings=times, unit=unit, bodies=tuple(ests["bodies"]),
         supports=tuple(ests["supports"]), contacts=tuple(ests["contacts"]), converged=converged, accuracy=accuracy,
         method=method, levels=tuple((lv["resolution"], lv["dofs"]) for lv in levels), solution=fin["solution"])
+
+
+#: both bodies of a point contact at least this permeable (linear): the contact force has no mesh
+#: limit at practical element sizes (spot radius ~ R / mu_r; docs/magnetics_forces.md, section 4)
+SINGULAR_MU_R = 10.0
+
+
+def _singular_contacts(bodies, mats):
+    """Pairs (name, name) of linear soft bodies with mu_r >= SINGULAR_MU_R in contact."""
+    soft = [b for b in bodies if isinstance(mats[b.name], SoftMagnetic) and not mats[b.name].nonlinear
+            and float(mats[b.name].mu_r) >= SINGULAR_MU_R]
+    return [(a.name, b.name) for k, a in enumerate(soft) for b in soft[k + 1:] if _touch(a, b)]
+
+
+def _mark_singular(ests, singular):
+    """Estimates of quantities carried by a singular contact: converged = False, error = inf."""
+    names = {n for pair in singular for n in pair}
+    note = "; no mesh-converged value (linear permeable bodies in point contact)"
+
+    def bad(e):
+        return Estimate(e.value, math.inf, False, e.levels, e.order, e.unit, e.method + note, e.extrapolated,
+                        e.tolerance)
+
+    bodies = [BodyForce(b.name, b.kind, b.index, b.force, tuple(bad(c) for c in b.components), b.touching)
+              if b.name in names else b for b in ests["bodies"]]
+    bead_of = {b.index: b.name for b in ests["bodies"] if b.kind == "bead"}
+    supports = [SupportForce(s.index, bad(s.F), bad(s.magnetic), s.weight) if bead_of.get(s.index) in names else s
+                for s in ests["supports"]]
+    pairs = [set(p) for p in singular]
+    contacts = [ContactForce(c.i, c.j, bad(c.F0), c.beyond, c.direction)
+                if {bead_of.get(c.i), bead_of.get(c.j)} in pairs else c for c in ests["contacts"]]
+    return {"bodies": bodies, "supports": supports, "contacts": contacts}
 
 
 def _linear_contact(bodies, mats):
@@ -723,7 +778,7 @@ def _probe_radius(bodies, points, kelvin, model_dim):
         rho = np.max(np.linalg.norm(corners - c, axis=1))
         dist = np.max(np.linalg.norm(P - c, axis=1)) if P.size else 0.0
     R = (2.5 if kelvin else 5.0) * rho
-    return max(R, 1.15 * dist)
+    return max(R, 1.3 * dist)
 
 
 def probe_field(bodies, materials, points, *, B_applied=(0.0, 0.0, 0.0), model: FieldModel = FieldModel(),
@@ -774,22 +829,15 @@ def probe_field(bodies, materials, points, *, B_applied=(0.0, 0.0, 0.0), model: 
     R = model.outer_radius or _probe_radius(bodies, P, model.boundary == "kelvin", dim)
     planes, sym_reason = find_planes(bodies, mats, Ba / MU0, dim, model.symmetry)
     dim_mesh = 3 if dim == "3d" else 2
+    rho, ball = _extraction_radii(bodies, mats, P, dim, R)
     levels, Bs = [], []
     k = 0
     budget_note = ""
     while True:
         res = res0 * _refine(model, dim) ** k
         t0 = time.perf_counter()
-        sm = build_mesh(bodies, dim, resolution=res, kelvin=(model.boundary == "kelvin"), outer_radius=R,
-                        contact_refinement=model.contact_refinement, planes=tuple(p.axis for p in planes),
-                        curved=_curved(model, order))
-        kept = {b.name for b in sm.bodies}
-        sol = solve_field(sm, {n: m for n, m in mats.items() if n in kept}, B_applied=Ba, order=order,
-                          boundary=model.boundary, planes={p.axis: p.kind for p in planes},
-                          nonlinear_tol=_nonlinear_tol(tol), reason=reason)
-        B = sol.B(P)
-        if dim == "planar":
-            B[:, 2] = 0.0
+        sol, B = _probe_level(bodies, mats, P, dim, model, order, res, Ba, planes, R, rho, ball, reason,
+                              _nonlinear_tol(tol))
         dt = time.perf_counter() - t0
         levels.append({"dofs": sol.dofs, "resolution": res, "times": {"all": dt}})
         Bs.append(B)
@@ -828,9 +876,71 @@ def probe_field(bodies, materials, points, *, B_applied=(0.0, 0.0, 0.0), model: 
                       tolerance=tol, seconds=time.perf_counter() - t_start, estimates=tuple(ests), solution=sol)
 
 
+def _extraction_radii(bodies, mats, P, dim, R):
+    """Radius (n,) m of the ball over which B is averaged at each probe, and the probe ball
+    ((centre (3,), radius) in thesis coordinates) the mesh resolves.
+
+    Half the distance to the nearest material surface (and to the air ball's boundary): the ball
+    stays inside one source-free region of uniform permeability, where the mean of B equals its
+    value at the centre (:meth:`magnetics.fem.FieldSolution.B_mean`). Inside a nonlinear body
+    (B not harmonic) the radius is 0: the recovered point value.
+    """
+    from meshes.geometry import bounding_box, surface_distance
+
+    planar = dim == "planar"
+    d = np.full(P.shape[0], np.inf)
+    nonlinear_inside = np.zeros(P.shape[0], bool)
+    for b in bodies:
+        db, inside = surface_distance(b, P, planar=planar)
+        d = np.minimum(d, db)
+        m = mats[b.name]
+        if isinstance(m, SoftMagnetic) and m.nonlinear:
+            nonlinear_inside |= inside
+    lo, hi = bounding_box(bodies)
+    c = 0.5 * (lo + hi)
+    if dim == "axisym":
+        ax = np.array([bodies[0].center[0], 0.0, bodies[0].center[2]])
+        rz = np.column_stack([np.hypot(P[:, 0] - ax[0], P[:, 2] - ax[2]), P[:, 1] - c[1]])
+        to_outer = R - np.linalg.norm(rz, axis=1)
+        centre = np.array([ax[0], c[1], ax[2]])
+        reach = float(np.max(np.linalg.norm(rz, axis=1)))
+    else:
+        cc = c * ([1, 1, 0] if planar else 1)
+        X = P * ([1, 1, 0] if planar else 1)
+        to_outer = R - np.linalg.norm(X - cc, axis=1)
+        centre = c
+        reach = float(np.max(np.linalg.norm(X - cc, axis=1)))
+    rho = 0.5 * np.minimum(d, np.maximum(to_outer, 0.0))
+    rho[nonlinear_inside] = 0.0
+    return rho, (centre, reach)
+
+
+def _probe_level(bodies, mats, P, dim, model, order, res, Ba, planes, R, rho, ball, reason, nonlinear_tol):
+    """One refinement level of :func:`probe_field`: mesh (resolved over the probes' ball), solve,
+    and B at the probes from the ball means; returns (FieldSolution, B (n, 3) T)."""
+    from meshes.builders import build_mesh
+
+    from .fem import solve_field
+
+    centre, reach = ball
+    sm = build_mesh(bodies, dim, resolution=res, kelvin=(model.boundary == "kelvin"), outer_radius=R,
+                    contact_refinement=model.contact_refinement, planes=tuple(p.axis for p in planes),
+                    curved=_curved(model, order), refine_balls=((centre, reach, 1.0),))
+    kept = {b.name for b in sm.bodies}
+    sol = solve_field(sm, {n: m for n, m in mats.items() if n in kept}, B_applied=Ba, order=order,
+                      boundary=model.boundary, planes={p.axis: p.kind for p in planes},
+                      nonlinear_tol=nonlinear_tol, reason=reason)
+    B = sol.B_mean(P, rho)
+    if dim == "planar":
+        B[:, 2] = 0.0
+    return sol, B
+
+
 def _field_resolution(dim, tol):
+    """First level of a probe refinement. 3D: resolution 0.5 -> 1.0 verifies 2 % (true error 0.27 %
+    on the 6 x 3 mm cylinder, benchmarks/peer_fem.py); tighter tolerances start at 1.0."""
     if dim == "3d":
-        return 1.0
+        return 0.5 if tol >= 0.01 else 1.0
     return 1.5 if tol < 0.01 else 1.0
 
 

@@ -448,7 +448,7 @@ def _quadratic_mesh(p, t, dim, kcenter):
 def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | None = None,
                center=None, kelvin: bool = False, grading: float = 0.2,
                contact_refinement: float = 8.0, edge_refinement: float = 3.0, planes=(),
-               curvature_elements: float = 20.0, curved: bool = False) -> SceneMesh:
+               curvature_elements: float = 20.0, curved: bool = False, refine_balls=()) -> SceneMesh:
     """Mesh ``bodies`` and the surrounding air for one field model.
 
     Parameters
@@ -724,6 +724,20 @@ def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | 
                 fld.setNumber(g2, "DistMin", hmin)
                 fld.setNumber(g2, "DistMax", hmin + (h_far - hmin) / grading)
                 fields.append(g2)
+        # regions the caller wants resolved (e.g. the probes of a field evaluation): element size
+        # rel x h_body inside the ball, growing with the same grading outside it
+        for bc, br, rel in refine_balls:
+            pc = _occ_point(bc, model)
+            hb = max(float(rel) * h_body, h_contact)
+            fb = fld.add("Ball")
+            fld.setNumber(fb, "XCenter", float(pc[0]))
+            fld.setNumber(fb, "YCenter", float(pc[1]))
+            fld.setNumber(fb, "ZCenter", float(pc[2]))
+            fld.setNumber(fb, "Radius", float(br))
+            fld.setNumber(fb, "Thickness", max((h_far - hb) / grading, 0.0))
+            fld.setNumber(fb, "VIn", hb)
+            fld.setNumber(fb, "VOut", h_far)
+            fields.append(fb)
         fmin = fld.add("Min")
         fld.setNumbers(fmin, "FieldsList", fields)
         fld.setAsBackgroundMesh(fmin)

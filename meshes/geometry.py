@@ -18,7 +18,7 @@ from typing import Union
 
 import numpy as np
 
-__all__ = ["Cylinder", "Cuboid", "Rectangle", "Sphere", "Body", "bounding_box", "check_name"]
+__all__ = ["Cylinder", "Cuboid", "Rectangle", "Sphere", "Body", "bounding_box", "check_name", "surface_distance"]
 
 
 def check_name(name) -> str:
@@ -175,3 +175,43 @@ def bounding_box(bodies) -> tuple[np.ndarray, np.ndarray]:
     lo = np.min([b.extent()[0] for b in bodies], axis=0)
     hi = np.max([b.extent()[1] for b in bodies], axis=0)
     return lo, hi
+
+
+def surface_distance(body, points, planar: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Distance (n,) m from points (n, 3) m to the surface of ``body`` and whether each is inside (n,).
+
+    ``planar``: the bodies are infinitely long along z (cylinder and cuboid by their (x, y)
+    cross-section, sphere as a disc), so z is ignored.
+    """
+    P = np.atleast_2d(np.asarray(points, float))
+    c = np.asarray(body.center, float)
+    if planar:
+        P = P * [1.0, 1.0, 0.0]
+        c = c * [1.0, 1.0, 0.0]
+    if isinstance(body, Sphere):
+        d = np.linalg.norm(P - c, axis=1) - body.radius
+        return np.abs(d), d < 0
+    if isinstance(body, Cylinder) and not planar:
+        a = np.asarray(body.axis, float)
+        v = P - c
+        t = v @ a
+        rho = np.linalg.norm(v - t[:, None] * a, axis=1)
+        dr, dt = rho - body.radius, np.abs(t) - 0.5 * body.height
+        outside = np.hypot(np.maximum(dr, 0.0), np.maximum(dt, 0.0))
+        inside = np.minimum(np.maximum(dr, dt), 0.0)
+        return np.abs(outside + inside), (dr < 0) & (dt < 0)
+    if isinstance(body, Cylinder):  # planar: the (x, y) cross-section, a rotated rectangle
+        a = np.asarray(body.axis, float)[:2] / np.linalg.norm(np.asarray(body.axis, float)[:2])
+        n = np.array([-a[1], a[0]])
+        v = (P - c)[:, :2]
+        q = np.column_stack([np.abs(v @ n) - body.radius, np.abs(v @ a) - 0.5 * body.height])
+    else:
+        half = 0.5 * np.asarray(body.extent()[1] - body.extent()[0], float)
+        if planar or isinstance(body, Rectangle):
+            half, v = half[:2], (P - c)[:, :2]
+        else:
+            v = P - c
+        q = np.abs(v) - half
+    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    inside = np.minimum(q.max(axis=1), 0.0)
+    return np.abs(outside + inside), np.all(q < 0, axis=1)

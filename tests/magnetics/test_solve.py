@@ -54,6 +54,43 @@ def test_richardson_floor_accepts_a_quantity_that_vanishes():
     assert e.converged and e.error < 1e-6
 
 
+def test_richardson_refuses_changes_that_do_not_shrink():
+    """Q = 10 + 0.5 ln(1/h): the contact force of two touching linear permeable bodies grows like
+    this (docs/magnetics_forces.md, section 4). Every refinement adds the same 0.5 ln(1.5), so the
+    sequence has no limit; the old fallback accepted it at 5 % on the size of the last change
+    (2 % of the value). The geometric tail of non-shrinking changes is (near) infinite."""
+    Ns = [1000, 2250, 5062]  # h ratio 1.5 per level in 2D
+    seq = [(n, 10.0 + 0.5 * math.log(n ** 0.5)) for n in Ns]
+    e = richardson(seq, dim=2, assumed_order=2.0, tolerance=0.05)
+    assert not e.converged and e.error > e.value  # (the changes shrink by 0.99995 only: round-off of N)
+    # a fast-converging sequence (observed order above the range) still passes
+    fast = richardson([(1000, 1.0), (2250, 1.001), (5062, 1.001 + 1e-9)], dim=2, assumed_order=2.0, tolerance=0.01)
+    assert fast.converged and fast.error < 0.002
+
+
+def test_linear_beads_in_point_contact_have_no_converged_force():
+    """Magnet / linear mu_r = 700 bead / linear bead stack, touching: the bead-bead contact load
+    grows as the contact elements shrink (once refined to 1.2 M DOFs and reported as a "converged"
+    10.77 +- 0.07 N). It is refused before any meshing, naming the quantity and the cause; with
+    accept_unconverged the numbers come back marked (infinite error bar)."""
+    import time
+
+    R = 15.875e-3 / 2
+    m, pm = magnet()
+    bodies = [m, Sphere("b0", (0.0, R, 0.0), 2 * R), Sphere("b1", (0.0, 3 * R, 0.0), 2 * R)]
+    mats = {"m0": pm, "b0": SoftMagnetic(700.0), "b1": SoftMagnetic(700.0)}
+    t = time.perf_counter()
+    with pytest.raises(NotConvergedError, match="no mesh-converged value") as ei:
+        solve_forces(bodies, mats, contacts=[(0, 1)])
+    assert time.perf_counter() - t < 0.5  # refused before meshing
+    assert ei.value.quantity == "F0 of contact (0, 1)" and "'b0' and 'b1'" in str(ei.value)
+    ft = solve_forces(bodies, mats, contacts=[(0, 1)],
+                      accuracy=Accuracy(tolerance=0.05, max_dofs=3000, accept_unconverged=True))
+    F0 = ft.contacts[0].F0
+    assert not F0.converged and F0.error == math.inf and "unverified" in str(F0)
+    # the same stack with the saturating curve is not refused (test_stack_F0_is_checked_against_its_own_size)
+
+
 def test_single_level_has_no_estimate():
     e = richardson([(1000, 1.0)], dim=2, assumed_order=2.0, tolerance=0.01)
     assert e.error == math.inf and not e.converged
