@@ -348,8 +348,9 @@ def _refine(model, dim):
 
 def _nonlinear_tol(tol):
     """Newton residual tolerance: far below the discretisation tolerance (the force error from a
-    relative residual r is O(r))."""
-    return min(1e-6, 1e-4 * tol)
+    relative residual r is O(r); measured on the free chain: F0 at residual 6e-6 and 5e-9 agree
+    to 1e-5 relative), so 1e-3 x tolerance, at most 1e-5."""
+    return min(1e-5, 1e-3 * tol)
 
 
 # --------------------------------------------------------------------------- one level
@@ -372,8 +373,19 @@ def _shell_B2(view, elements_of_body):
     return float(np.sum(B2 * w) / max(np.sum(w), 1e-300))
 
 
+def _mesh_level(bodies, dim, model: FieldModel, order, resolution, planes):
+    """The mesh of one refinement level and the seconds it took."""
+    from meshes.builders import build_mesh
+
+    t0 = time.perf_counter()
+    sm = build_mesh(bodies, dim, resolution=resolution, kelvin=(model.boundary == "kelvin"),
+                    outer_radius=model.outer_radius, contact_refinement=model.contact_refinement,
+                    planes=tuple(p.axis for p in planes), curved=_curved(model, order))
+    return sm, time.perf_counter() - t0
+
+
 def _level(bodies, mats, dim, model: FieldModel, order, resolution, B_applied, contacts, method, bead_names,
-           keep, planes=(), nonlinear_tol=1e-8):
+           keep, planes=(), nonlinear_tol=1e-8, meshed=None, after_meshing=None):
     """Mesh + solve + every force at one resolution; returns a dict of plain numbers.
 
     With mirror ``planes`` only the kept half-spaces are meshed; the forces of all bodies of the
@@ -381,17 +393,18 @@ def _level(bodies, mats, dim, model: FieldModel, order, resolution, B_applied, c
     set of beads is the sum of its members' forces (exactly the rigid-set force of the volume
     and shell methods, whose virtual displacement g is linear in the set: the 1/2 of a contact
     node inside the set adds up to 1).
-    """
-    from meshes.builders import build_mesh
 
+    ``meshed``: ``(SceneMesh, seconds)`` built beforehand (:func:`_mesh_level`, e.g. in a thread
+    while the previous level solved); ``after_meshing``: called once the mesh exists, before the
+    solve (to start meshing the next level).
+    """
     from .fem import solve_field
     from .forces import body_force, view_from_solution
     from .symmetry import fold_body, reassemble_force
 
-    t0 = time.perf_counter()
-    sm = build_mesh(bodies, dim, resolution=resolution, kelvin=(model.boundary == "kelvin"),
-                    outer_radius=model.outer_radius, contact_refinement=model.contact_refinement,
-                    planes=tuple(p.axis for p in planes), curved=_curved(model, order))
+    sm, t_mesh = meshed if meshed is not None else _mesh_level(bodies, dim, model, order, resolution, planes)
+    if after_meshing is not None:
+        after_meshing()
     t1 = time.perf_counter()
     kept = {b.name for b in sm.bodies}
     sol = solve_field(sm, {n: m for n, m in mats.items() if n in kept}, B_applied=B_applied, order=order,
@@ -439,7 +452,7 @@ def _level(bodies, mats, dim, model: FieldModel, order, resolution, B_applied, c
         "resolution": resolution, "dofs": int(sol.dofs), "labels": [kind_index[n] for n in names],
         "force": force, "touching": touching, "B2": np.array(B2), "bead_pos": bead_pos,
         "contacts": [(L.i, L.j, L.F0, L.beyond, tuple(L.direction)) for L in cl],
-        "times": {"mesh": t1 - t0, "solve": t2 - t1, "forces": t3 - t2},
+        "times": {"mesh": t_mesh, "solve": t2 - t1, "forces": t3 - t2},
         "newton": int(sol.info.get("nonlinear_iterations", 0) or 0),
         "solution": sol if keep else None,
     }
@@ -582,37 +595,56 @@ def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), m
     levels = []
     budget_note = ""
     k = 0
-    while True:
-        res = res0 * _refine(model, dim) ** k
-        lv = _level(bodies, mats, dim, model, order, res, Ba, contacts, method, bead_names, keep=True, planes=planes,
-                    nonlinear_tol=_nonlinear_tol(tol))
-        if levels:
-            levels[-1]["solution"] = None  # keep only the finest solution in memory
-        levels.append(lv)
-        ests = _estimates(levels, dim_mesh, order, tol, names, bead_names, contacts, normal, bead_masses, fscale,
-                          unit, bodies, dim)
-        if singular:
-            ests = _mark_singular(ests, singular)
-        gate = _gated(ests, gated, supports)
-        if progress is not None:
-            worst = max(gate, key=lambda q: q[1].error / max(q[1].tolerance, 1e-300)) if gate else None
-            progress(f"level {k}: resolution {res:.3g}, {lv['dofs']} dofs, "
-                     f"{sum(lv['times'].values()):.2f} s" + (f"; worst {worst[0]} = {worst[1]}" if worst else ""))
-        if len(levels) >= 2 and all(e.converged for _, e in gate):
-            break
-        n_next, t_next = _predict_next(levels, _refine(model, dim), dim_mesh)
-        elapsed = time.perf_counter() - t_start
-        if n_next > accuracy.dof_budget:
-            budget_note = f"max_dofs = {accuracy.dof_budget} (next level would need ~{n_next:.3g})"
-        elif accuracy.max_seconds is not None and elapsed + t_next > accuracy.max_seconds:
-            budget_note = (f"max_seconds = {accuracy.max_seconds:g} s ({elapsed:.1f} s used, next level "
-                           f"~{t_next:.1f} s)")
-        if budget_note:
-            if len(levels) == 1 and accuracy.max_seconds is None and n_next <= 4 * accuracy.dof_budget:
-                budget_note = ""  # a single level cannot be verified: always try a second one
-            else:
+    # A single level cannot be verified, so the second one is always needed (unless a time budget
+    # is set): gmsh meshes it in a thread while the first level solves (gmsh's C++ and the
+    # sparse solvers release the GIL; on 2 cores the meshing time of the second level is hidden)
+    prefetch = {}
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(max_workers=1) if accuracy.max_seconds is None else None
+
+    def start_next_mesh():
+        if pool is not None and k == 0:
+            prefetch[1] = pool.submit(_mesh_level, bodies, dim, model, order, res0 * _refine(model, dim), planes)
+
+    try:
+        while True:
+            res = res0 * _refine(model, dim) ** k
+            fut = prefetch.pop(k, None)
+            lv = _level(bodies, mats, dim, model, order, res, Ba, contacts, method, bead_names, keep=True, planes=planes,
+                        nonlinear_tol=_nonlinear_tol(tol), meshed=fut.result() if fut is not None else None,
+                        after_meshing=start_next_mesh)
+            if levels:
+                levels[-1]["solution"] = None  # keep only the finest solution in memory
+            levels.append(lv)
+            ests = _estimates(levels, dim_mesh, order, tol, names, bead_names, contacts, normal, bead_masses, fscale,
+                              unit, bodies, dim)
+            if singular:
+                ests = _mark_singular(ests, singular)
+            gate = _gated(ests, gated, supports)
+            if progress is not None:
+                worst = max(gate, key=lambda q: q[1].error / max(q[1].tolerance, 1e-300)) if gate else None
+                progress(f"level {k}: resolution {res:.3g}, {lv['dofs']} dofs, "
+                         f"{sum(lv['times'].values()):.2f} s" + (f"; worst {worst[0]} = {worst[1]}" if worst else ""))
+            if len(levels) >= 2 and all(e.converged for _, e in gate):
                 break
-        k += 1
+            n_next, t_next = _predict_next(levels, _refine(model, dim), dim_mesh)
+            elapsed = time.perf_counter() - t_start
+            if n_next > accuracy.dof_budget:
+                budget_note = f"max_dofs = {accuracy.dof_budget} (next level would need ~{n_next:.3g})"
+            elif accuracy.max_seconds is not None and elapsed + t_next > accuracy.max_seconds:
+                budget_note = (f"max_seconds = {accuracy.max_seconds:g} s ({elapsed:.1f} s used, next level "
+                               f"~{t_next:.1f} s)")
+            if budget_note:
+                if len(levels) == 1 and accuracy.max_seconds is None and n_next <= 4 * accuracy.dof_budget:
+                    budget_note = ""  # a single level cannot be verified: always try a second one
+                else:
+                    break
+            k += 1
+    finally:
+        # never leave a gmsh session running in the background (gmsh is process-global)
+        if pool is not None:
+            pool.shutdown(wait=True)
     converged = all(e.converged for _, e in gate)
     if not converged and not accuracy.accept_unconverged:
         name, e = max((q for q in gate if not q[1].converged), key=lambda q: q[1].error / max(q[1].tolerance, 1e-300))
