@@ -238,6 +238,54 @@ def case_sweep(points=6):
     return {"points": rows, "total_seconds": time.perf_counter() - t_all}
 
 
+_SPEED_SNIPPET = r"""
+import json, os, time
+from magnetics.accuracy import Accuracy
+from magnetics.bh import builtin_bh
+from magnetics.fem import PermanentMagnet, SoftMagnetic
+from magnetics.solve import solve_forces
+from meshes import Cylinder, Sphere
+D = 15.875e-3
+law = builtin_bh("440C")
+b = [Cylinder("m0", (-D / 2, -5e-3, 0.0), (0.0, 1.0, 0.0), 4e-3, 10e-3),
+     Cylinder("m1", (D / 2, -5e-3, 0.0), (0.0, 1.0, 0.0), 4e-3, 10e-3),
+     Sphere("b0", (-D / 2, 10e-3, 0.0), D), Sphere("b1", (D / 2, 10e-3, 0.0), D)]
+m = {"m0": PermanentMagnet((0.0, 1.37, 0.0), 1.05), "m1": PermanentMagnet((0.0, -1.37, 0.0), 1.05),
+     "b0": SoftMagnetic(law), "b1": SoftMagnetic(law)}
+c = [(0, 1)]
+solve_forces(b[:1] + b[2:3], {k: m[k] for k in ("m0", "b0")}, accuracy=Accuracy(tolerance=0.2))  # imports
+t = time.perf_counter()
+ft = solve_forces(b, m, contacts=c)
+wall = time.perf_counter() - t
+print("JSON" + json.dumps({"wall": wall, "load": os.getloadavg()[0], "F0": ft.contacts[0].F0.as_dict(),
+                           "timings": ft.timings}))
+"""
+
+
+def case_speed(repeats=3, compare_with=None):
+    """The README's free-chain F0 (verified to 1 %), per stage, in fresh processes: this code and
+    optionally another checkout of magran (``compare_with``, e.g. the previous main), interleaved
+    so that both see the same machine load; the minimum over ``repeats`` is the figure of merit."""
+    import subprocess
+
+    codes = {"after": str(ROOT)}  # fresh processes: each imports the magran of its PYTHONPATH
+    if compare_with:
+        codes["before"] = str(Path(compare_with).resolve())
+    runs = {k: [] for k in codes}
+    for _ in range(repeats):
+        for name, path in codes.items():
+            env = dict(os.environ, PYTHONPATH=path)
+            out = subprocess.run([sys.executable, "-c", _SPEED_SNIPPET], cwd=path, env=env, capture_output=True,
+                                 text=True, check=True).stdout
+            r = json.loads(out.split("JSON", 1)[1])
+            runs[name].append(r)
+            print("G", name, f"{r['wall']:.2f} s", f"load {r['load']:.2f}",
+                  {k: round(v, 2) for k, v in r["timings"].items() if k != "levels"}, flush=True)
+    best = {name: min(rr, key=lambda r: r["wall"]) for name, rr in runs.items()}
+    return {"runs": runs, "best": best, "note": "min wall over repeats; 'before' = the checkout given by "
+            "--compare-with (same scene, same solve_forces call)"}
+
+
 def plot(res, path):
     import matplotlib
 
@@ -296,7 +344,15 @@ def main(argv=None):
     ap.add_argument("--chains3d", action="store_true")
     ap.add_argument("--replot", action="store_true", help="redraw the PNG from the JSON")
     ap.add_argument("--sweep-only", action="store_true", help="run only the B_r sweep (F) and add it to the JSON")
+    ap.add_argument("--speed", action="store_true", help="run only the free-chain per-stage timing (G)")
+    ap.add_argument("--compare-with", default=None, help="with --speed: another magran checkout to time alongside")
+    ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
+    if args.speed:
+        res = json.loads((OUT / "field_stage.json").read_text())
+        res["G_free_chain_speed"] = case_speed(args.repeats, args.compare_with)
+        (OUT / "field_stage.json").write_text(json.dumps(res, indent=1, default=float))
+        return
     if args.sweep_only:
         res = json.loads((OUT / "field_stage.json").read_text())
         res["F_sweep_Br"] = case_sweep()

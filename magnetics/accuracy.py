@@ -290,7 +290,13 @@ def richardson(levels: Sequence[tuple], *, dim: int, assumed_order: float, toler
                 # geometric tail of the changes bounds the remaining error, infinite when they do
                 # not decrease
                 ratio = abs(d1 / d0)
-                tail = math.inf if ratio >= 1.0 else abs(d1) * ratio / (1.0 - ratio)
+                if abs(d1) <= 0.1 * atol:
+                    # changes below a tenth of the tolerance that do not shrink (mesh-to-mesh
+                    # noise of non-nested meshes, quadrature, solver tolerances): bounded by ten
+                    # more of them, which still stays within the tolerance
+                    tail = 10.0 * abs(d1) if ratio >= 1.0 else min(10.0, ratio / (1.0 - ratio)) * abs(d1)
+                else:
+                    tail = math.inf if ratio >= 1.0 else abs(d1) * ratio / (1.0 - ratio)
                 err = safety * max(abs(extrap - q3[2]), abs(d1), err_prev, tail)
                 method = (f"Richardson, {len(lv)} levels: observed order outside {order_range}, assumed order "
                           f"{assumed_order:g} on the last two pairs, safety {safety:g}"

@@ -76,7 +76,7 @@ from meshes.builders import SceneMesh, build_mesh
 from meshes.geometry import Cuboid, Cylinder, Rectangle, Sphere
 
 __all__ = ["MU0", "ConvergenceError", "PermanentMagnet", "SoftMagnetic", "FieldSolution",
-           "solve_field", "solve_scene", "choose_model", "BOUNDARIES"]
+           "solve_field", "solve_scene", "choose_model", "BOUNDARIES", "ball_quadrature"]
 
 BOUNDARIES = ("dirichlet", "robin", "kelvin")
 #: largest relative tolerance of a Newton step's linear solve (inexact Newton forcing term cap)
@@ -610,7 +610,7 @@ class FieldSolution:
         B = MU0 * mu[None] * H + br[:, e]
         return self._model_to_thesis(B, P) * factor
 
-    def B_mean(self, points, radii, *, n_radial: int = 8, n_directions: int = 128) -> np.ndarray:
+    def B_mean(self, points, radii) -> np.ndarray:
         """Flux density (n, 3) T at thesis points (n, 3) m from its mean over a ball around each point.
 
         In a region free of sources and of uniform linear permeability (air, a uniformly
@@ -629,23 +629,14 @@ class FieldSolution:
         radii : (n,) m
             Ball radius per point; each ball must lie inside ONE such region (and inside the
             meshed air ball). A radius 0 returns the recovered point value (:meth:`B`).
-        n_radial, n_directions : int
-            Quadrature: Gauss-Legendre in the radius (weight r^2) x quasi-uniform (Fibonacci)
-            directions.
+
+        The quadrature is :func:`ball_quadrature` (1024 points per ball, exact to degree 15).
         """
         P = np.atleast_2d(np.asarray(points, float))
         rho = np.broadcast_to(np.asarray(radii, float), (P.shape[0],)).copy()
         if P.shape[1] != 3 or not np.all(np.isfinite(rho)) or np.any(rho < 0):
             raise ValueError("B_mean: points must be (n, 3) and radii (n,) finite lengths >= 0 (m)")
-        xg, wg = np.polynomial.legendre.leggauss(int(n_radial))
-        s = 0.5 * (xg + 1.0)
-        ws = 0.5 * wg * 3.0 * s ** 2          # mean over the unit ball: int_0^1 3 s^2 ds = 1
-        k = np.arange(int(n_directions)) + 0.5
-        th = np.arccos(1.0 - 2.0 * k / n_directions)
-        ph = np.pi * (1.0 + 5.0 ** 0.5) * k
-        dirs = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
-        Q = (s[:, None, None] * dirs[None]).reshape(-1, 3)
-        W = np.repeat(ws, dirs.shape[0]) / dirs.shape[0]
+        Q, W = ball_quadrature()
         out = np.empty_like(P)
         ball = rho > 0
         if np.any(~ball):
@@ -669,6 +660,27 @@ class FieldSolution:
         return P, self.B(P.reshape(-1, 3)).reshape(P.shape)
 
 
+def ball_quadrature(n_radial: int = 8, n_polar: int = 8, n_azimuth: int = 16):
+    """Points (m, 3) in the unit ball and weights (m,) summing to 1 (the mean over the ball).
+
+    Product rule: Gauss-Legendre in the radius (weight 3 r^2), Gauss-Legendre in cos(theta) and
+    the trapezoidal rule in phi; exact for every polynomial of degree <= min(2 n_radial - 1,
+    2 n_polar - 1, n_azimuth - 1) (15 by default), so the mean of a harmonic field over the ball is
+    its centre value up to the field's higher Taylor terms.
+    """
+    xr, wr = np.polynomial.legendre.leggauss(int(n_radial))
+    r = 0.5 * (xr + 1.0)
+    w_r = 0.5 * wr * 3.0 * r ** 2                 # int_0^1 3 r^2 dr = 1
+    ct, wt = np.polynomial.legendre.leggauss(int(n_polar))
+    st = np.sqrt(1.0 - ct ** 2)
+    ph = 2.0 * np.pi * (np.arange(int(n_azimuth)) + 0.5) / n_azimuth
+    dirs = np.stack([np.outer(st, np.cos(ph)), np.outer(st, np.sin(ph)), np.outer(ct, np.ones_like(ph))], -1)
+    w_d = np.outer(0.5 * wt, np.full(ph.size, 1.0 / ph.size))
+    Q = (r[:, None, None] * dirs.reshape(1, -1, 3)).reshape(-1, 3)
+    W = (w_r[:, None] * w_d.reshape(1, -1)).ravel()
+    return Q, W
+
+
 # --------------------------------------------------------------------------- solver
 def _weights(basis, scene, model):
     x = np.asarray(basis.global_coordinates())  # (dim, ne, nqp)
@@ -686,7 +698,8 @@ def _weights(basis, scene, model):
 def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.0, 0.0, 0.0), order: int = 2,
                 boundary: str | None = None, solver: str = "auto", tol: float = 1e-9,
                 nonlinear_tol: float = 1e-8, max_iterations: int = 40, reason: str = "",
-                newton: str = "reduced", planes: Mapping[str, str] | None = None) -> FieldSolution:
+                newton: str = "reduced", planes: Mapping[str, str] | None = None,
+                initial: "FieldSolution | None" = None) -> FieldSolution:
     """Solve the reduced-scalar-potential problem on a meshed scene.
 
     Parameters
@@ -716,6 +729,10 @@ def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.
     planes : mapping plane -> "symmetric" | "antisymmetric", optional
         Condition on each mirror plane cutting the mesh (``scene.planes``): symmetric potential
         (natural condition d(phi)/dn = 0) or antisymmetric (phi = 0). Required for every plane.
+    initial : FieldSolution, optional
+        A solution of the same scene on another (coarser) mesh. Newton then starts from a linear
+        solve with the secant permeability mu_r(|H|) of that solution at this mesh's nonlinear
+        elements, instead of from phi = 0 (same solution, fewer Newton steps).
 
     Returns
     -------
@@ -731,7 +748,7 @@ def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.
     with _single_threaded_blas():
         return _solve_field(scene, materials, B_applied=B_applied, order=order, boundary=boundary, solver=solver,
                             tol=tol, nonlinear_tol=nonlinear_tol, max_iterations=max_iterations, reason=reason,
-                            newton=newton, planes=dict(planes or {}))
+                            newton=newton, planes=dict(planes or {}), initial=initial)
 
 
 @contextmanager
@@ -749,7 +766,7 @@ def _single_threaded_blas():
 
 
 def _solve_field(scene, materials, *, B_applied, order, boundary, solver, tol, nonlinear_tol, max_iterations, reason,
-                 newton, planes):
+                 newton, planes, initial=None):
     from skfem import Basis, FacetBasis, asm, condense
 
     t0 = time.perf_counter()
@@ -853,8 +870,11 @@ def _solve_field(scene, materials, *, B_applied, order, boundary, solver, tol, n
         phi, rel, it = sub_solve(A, b, None)
         info.update(residual=rel, iterations=it, nonlinear_iterations=0)
     elif newton == "reduced":
+        mu_start = None
+        if initial is not None:
+            mu_start = _secant_permeability(initial, basis, nl, H0)
         phi, info_nl = _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, tol, nonlinear_tol,
-                                       max_iterations)
+                                       max_iterations, mu_start=mu_start)
         info.update(info_nl)
         mu_q = info_nl.pop("mu_q")
         info.pop("mu_q", None)
@@ -1090,8 +1110,11 @@ class _ReducedNewton:
         return x, rel, it
 
 
-def _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, lin_tol, tol, max_iterations):
-    """Newton iteration with :class:`_ReducedNewton`; returns (phi, info)."""
+def _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, lin_tol, tol, max_iterations, mu_start=None):
+    """Newton iteration with :class:`_ReducedNewton`; returns (phi, info).
+
+    ``mu_start`` (n_nonlinear_elements,): permeability of the nonlinear elements (their order in
+    ``nl``) for a first, linear solve that replaces the start from phi = 0."""
     ne = basis.nelems
     is_nl = np.zeros(ne, bool)
     for idx, _ in nl.values():
@@ -1104,8 +1127,18 @@ def _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, lin_tol, tol
     # scale: the source vector with the initial permeability (residual at phi = 0)
     scale = max(float(np.linalg.norm(F)), 1e-300)
     res = 1.0
-    history = [res]
     lin_its = []
+    if mu_start is not None:
+        # the secant permeability of a coarser solution: one linear solve gives a field close to
+        # the nonlinear one (and, unlike an interpolated potential, without mesh-scale noise)
+        g0, Hs, _, _ = st
+        mu0 = np.repeat(np.asarray(mu_start, float)[:, None], Hs.shape[-1], axis=1)
+        data = op.jacobian_data((g0, Hs, mu0, np.zeros_like(mu0)))
+        phi, _, lit = op.solve(data, -F, 1e-3)
+        lin_its.append(int(lit))
+        F, st = op.residual(phi)
+        res = float(np.linalg.norm(F)) / scale
+    history = [res]
     for it in range(1, max_iterations + 1):
         if res < tol:
             break
@@ -1135,6 +1168,19 @@ def _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, lin_tol, tol
     return phi, {"residual_nonlinear": res, "nonlinear_iterations": len(history) - 1,
                  "residual_history": history, "residual": res, "iterations": int(sum(lin_its)),
                  "linear_iterations": lin_its, "mu_q": mu_out}
+
+
+def _secant_permeability(coarse: "FieldSolution", basis, nl, H0) -> np.ndarray:
+    """mu_r(|H|) of ``coarse`` at the centroids of this basis' nonlinear elements (``nl`` order)."""
+    if not isinstance(coarse, FieldSolution):
+        raise ValueError(f"initial = {coarse!r}: must be a FieldSolution of the same scene")
+    mesh = basis.mesh
+    out = []
+    for idx, law in nl.values():
+        X = mesh.p[:, mesh.t[:, idx]].mean(axis=1)  # vertex centroids, model coordinates
+        _, H = coarse._H_model_points(X)
+        out.append(np.asarray(law.mu_r(np.linalg.norm(H, axis=0)), float))
+    return np.concatenate(out)
 
 
 def solve_scene(bodies, materials, *, model: str = "auto", resolution: float = 1.0, boundary: str = "kelvin",

@@ -385,7 +385,7 @@ def _mesh_level(bodies, dim, model: FieldModel, order, resolution, planes):
 
 
 def _level(bodies, mats, dim, model: FieldModel, order, resolution, B_applied, contacts, method, bead_names,
-           keep, planes=(), nonlinear_tol=1e-8, meshed=None, after_meshing=None):
+           keep, planes=(), nonlinear_tol=1e-8, meshed=None, after_meshing=None, initial=None):
     """Mesh + solve + every force at one resolution; returns a dict of plain numbers.
 
     With mirror ``planes`` only the kept half-spaces are meshed; the forces of all bodies of the
@@ -396,7 +396,8 @@ def _level(bodies, mats, dim, model: FieldModel, order, resolution, B_applied, c
 
     ``meshed``: ``(SceneMesh, seconds)`` built beforehand (:func:`_mesh_level`, e.g. in a thread
     while the previous level solved); ``after_meshing``: called once the mesh exists, before the
-    solve (to start meshing the next level).
+    solve (to start meshing the next level); ``initial``: the previous level's FieldSolution
+    (Newton starts from its secant permeability, :func:`magnetics.fem.solve_field`).
     """
     from .fem import solve_field
     from .forces import body_force, view_from_solution
@@ -408,7 +409,8 @@ def _level(bodies, mats, dim, model: FieldModel, order, resolution, B_applied, c
     t1 = time.perf_counter()
     kept = {b.name for b in sm.bodies}
     sol = solve_field(sm, {n: m for n, m in mats.items() if n in kept}, B_applied=B_applied, order=order,
-                      boundary=model.boundary, planes={p.axis: p.kind for p in planes}, nonlinear_tol=nonlinear_tol)
+                      boundary=model.boundary, planes={p.axis: p.kind for p in planes}, nonlinear_tol=nonlinear_tol,
+                      initial=initial)
     t2 = time.perf_counter()
     names = [b.name for b in bodies]
     kind_index, count = {}, {"magnet": 0, "bead": 0}
@@ -584,7 +586,8 @@ def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), m
     if singular_quantities and not accuracy.accept_unconverged:
         a, b = singular[0]
         raise NotConvergedError(
-            f"{singular_quantities[0]} has no mesh-converged value: beads {a!r} and {b!r} have a linear mu_r "
+            f"{singular_quantities[0]} did not converge and cannot (refused before meshing): it has no "
+            f"mesh-converged value: beads {a!r} and {b!r} have a linear mu_r "
             f"(>= {SINGULAR_MU_R:g}) and touch at a point, where the flux crowds into a spot ~ radius / mu_r and "
             "the force grows as the contact elements shrink (docs/magnetics_forces.md, section 4); its limit is "
             "reached only with sub-micrometre elements and describes steel carrying hundreds of tesla. Use a "
@@ -613,7 +616,7 @@ def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), m
             fut = prefetch.pop(k, None)
             lv = _level(bodies, mats, dim, model, order, res, Ba, contacts, method, bead_names, keep=True, planes=planes,
                         nonlinear_tol=_nonlinear_tol(tol), meshed=fut.result() if fut is not None else None,
-                        after_meshing=start_next_mesh)
+                        after_meshing=start_next_mesh, initial=levels[-1]["solution"] if levels else None)
             if levels:
                 levels[-1]["solution"] = None  # keep only the finest solution in memory
             levels.append(lv)

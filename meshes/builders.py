@@ -424,6 +424,59 @@ _GMSH_EDGES = {3: ((0, 1), (1, 2), (0, 2), (0, 3), (2, 3), (1, 3)), 2: ((0, 1), 
 _SKFEM_EDGES = {3: ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3)), 2: ((0, 1), (1, 2), (0, 2))}
 
 
+class _MemoMapping:
+    """A scikit-fem mapping that remembers its last Jacobian inverse and determinant.
+
+    ``CellBasis`` asks the mapping for ``invDF(X, tind)`` once per basis function (10 times for
+    P2 on tetrahedra) with the same points; on curved (isoparametric) meshes each call rebuilds
+    the Jacobian at every quadrature point of every element (measured: 0.65 of the 0.78 s a
+    62k-DOF basis took). The last result is returned while the same ``X`` and ``tind`` objects
+    are asked for again; anything else is delegated unchanged.
+    """
+
+    def __init__(self, mapping):
+        self._mapping = mapping
+        self._memo = {}
+
+    def __getattr__(self, name):
+        return getattr(self._mapping, name)
+
+    def _remember(self, name, X, tind):
+        hit = self._memo.get(name)
+        if hit is not None and hit[0] is X and hit[1] is tind:
+            return hit[2]
+        value = getattr(self._mapping, name)(X, tind)
+        self._memo[name] = (X, tind, value)
+        return value
+
+    def invDF(self, X, tind=None):
+        return self._remember("invDF", X, tind)
+
+    def detDF(self, X, tind=None, J=None):
+        if J is not None:
+            return self._mapping.detDF(X, tind, J=J)
+        return self._remember("detDF", X, tind)
+
+
+_CURVED_CLASSES: dict = {}
+
+
+def _memo_mapping(cls):
+    """Subclass of a scikit-fem quadratic mesh class whose mapping is a :class:`_MemoMapping`."""
+
+    class Curved(cls):
+        # scikit-fem's bases take the mesh's mapping from Mesh._mapping() (cached on the mesh)
+        def _mapping(self):
+            m = super()._mapping()
+            if not isinstance(m, _MemoMapping):
+                m = _MemoMapping(m)
+                self._cached_mapping = m
+            return m
+
+    Curved.__name__ = Curved.__qualname__ = cls.__name__
+    return Curved
+
+
 def _quadratic_mesh(p, t, dim, kcenter):
     """scikit-fem quadratic mesh from gmsh second-order elements (p (dim, N), t (nv, ne))."""
     from skfem import MeshTet2, MeshTri2
@@ -438,7 +491,7 @@ def _quadratic_mesh(p, t, dim, kcenter):
     match = np.argmax(sk[:, None, :] == gk[None, :, :], axis=1)  # (n_edges, ne): gmsh row of each skfem edge
     te_sorted = np.take_along_axis(te, match, axis=0)
     uniq = np.unique(ts)
-    cls = MeshTet2 if dim == 3 else MeshTri2
+    cls = _CURVED_CLASSES.setdefault(dim, _memo_mapping(MeshTet2 if dim == 3 else MeshTri2))
     mesh = cls(np.ascontiguousarray(p), np.ascontiguousarray(np.vstack([ts, te_sorted])))
     if kcenter is not None:
         kcenter = int(np.searchsorted(uniq, kcenter))

@@ -63,6 +63,9 @@ def test_richardson_refuses_changes_that_do_not_shrink():
     seq = [(n, 10.0 + 0.5 * math.log(n ** 0.5)) for n in Ns]
     e = richardson(seq, dim=2, assumed_order=2.0, tolerance=0.05)
     assert not e.converged and e.error > e.value  # (the changes shrink by 0.99995 only: round-off of N)
+    # changes far below the tolerance that do not shrink are noise, not divergence
+    noise = richardson([(1000, 1.0), (2250, 1.0 + 1e-6), (5062, 1.0 + 2.5e-6)], dim=2, assumed_order=2.0, tolerance=0.01)
+    assert noise.converged and "outside" in noise.method and noise.error < 1e-4
     # a fast-converging sequence (observed order above the range) still passes
     fast = richardson([(1000, 1.0), (2250, 1.001), (5062, 1.001 + 1e-9)], dim=2, assumed_order=2.0, tolerance=0.01)
     assert fast.converged and fast.error < 0.002
@@ -275,6 +278,58 @@ def test_probe_field_meets_its_default_target_against_magpylib():
     assert ok
     assert np.max(rel) < 0.005, rel
     assert np.all(err >= 0)
+
+
+def test_3d_probes_verified_to_their_default_target_against_magpylib():
+    """The same magnet in 3D (one-eighth model, ball means of B, see docs/magnetics_solve.md):
+    the default 3D field tolerance is 2 %; it must be verified (it never was with point values)
+    and met against magpylib. Measured: worst error 0.27 % over 60 probes (benchmarks/peer_fem.py)."""
+    magpy = pytest.importorskip("magpylib")
+    m = Cylinder("m0", (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 6e-3, 3e-3)
+    ang = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+    P = np.column_stack([4e-3 * np.cos(ang), np.linspace(-2.5e-3, 2.5e-3, 8), 4e-3 * np.sin(ang)])
+    fp = probe_field([m], {"m0": PermanentMagnet((0.0, B1, 0.0), 1.0)}, P, model=FieldModel(dimension="3d"))
+    Bref = magpy.magnet.Cylinder(polarization=(0, 0, B1), dimension=(6e-3, 3e-3)).getB(P[:, [0, 2, 1]])
+    rel = np.abs(np.linalg.norm(fp.B, axis=1) / np.linalg.norm(Bref, axis=1) - 1)
+    assert fp.converged and len(fp.levels) == 2
+    assert np.max(rel) < 0.02, rel
+    assert np.all(fp.error <= 0.02 * np.linalg.norm(fp.B, axis=1))
+
+
+def test_ball_mean_of_a_harmonic_field_is_its_centre_value():
+    """Mean-value property (the basis of FieldSolution.B_mean): the quadrature reproduces the
+    centre value of harmonic polynomials (here the field of a quadratic and a cubic potential)
+    to round-off, and the mean of |x|^2 over the unit ball, 3/5."""
+    from magnetics.fem import ball_quadrature
+
+    Q, W = ball_quadrature()
+    assert W.sum() == pytest.approx(1.0, abs=1e-13)
+    assert np.sum(W * np.sum(Q ** 2, axis=1)) == pytest.approx(0.6, rel=1e-12)
+    c, rho = np.array([0.3, -0.2, 0.5]), 0.25
+    X = c + rho * Q
+    # grad of x^2 - y^2 + x y z (harmonic): (2x + yz, -2y + xz, xy), each component harmonic
+    field = np.column_stack([2 * X[:, 0] + X[:, 1] * X[:, 2], -2 * X[:, 1] + X[:, 0] * X[:, 2], X[:, 0] * X[:, 1]])
+    centre = np.array([2 * c[0] + c[1] * c[2], -2 * c[1] + c[0] * c[2], c[0] * c[1]])
+    assert np.allclose(W @ field, centre, atol=1e-12)
+
+
+def test_newton_from_the_coarser_level_gives_the_same_field_in_fewer_steps():
+    """solve_field(initial=coarser solution): Newton starts from a linear solve with the coarse
+    secant permeability. Same discrete solution (to the Newton tolerance), fewer steps. Axisym
+    stack magnet / 440C bead (the saturating curve)."""
+    from meshes.builders import build_mesh
+    from magnetics.fem import solve_field
+
+    R = 15.875e-3 / 2
+    m, _ = magnet()
+    bodies = [m, Sphere("b0", (0.0, R, 0.0), 2 * R)]
+    mats = {"m0": PermanentMagnet((0.0, B1, 0.0), 1.05), "b0": SoftMagnetic(builtin_bh("440C"))}
+    coarse = solve_field(build_mesh(bodies, "axisym", resolution=0.7, kelvin=True, curved=True), mats)
+    fine_mesh = build_mesh(bodies, "axisym", resolution=1.4, kelvin=True, curved=True)
+    cold = solve_field(fine_mesh, mats, nonlinear_tol=1e-9)
+    warm = solve_field(fine_mesh, mats, nonlinear_tol=1e-9, initial=coarse)
+    assert warm.info["nonlinear_iterations"] < cold.info["nonlinear_iterations"]
+    assert np.max(np.abs(warm.potential - cold.potential)) <= 1e-6 * np.max(np.abs(cold.potential))
 
 
 def test_reduced_newton_equals_the_full_reference():

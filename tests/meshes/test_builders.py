@@ -217,3 +217,48 @@ def test_mirror_planes_cut_the_mesh():
     assert sm.contacts and np.allclose(sm.contacts[0][2], 0, atol=1e-12)
     with pytest.raises(ValueError, match="mirror plane"):
         build_mesh([Sphere("b", (0, 0, 0), 2 * R)], "axisym", planes=("x",))
+
+
+def test_surface_distance_against_sampled_surfaces():
+    """meshes.geometry.surface_distance (used to size the probes' averaging balls) against the
+    minimum distance to dense samples of each surface (cylinder: lateral + caps; box; sphere)."""
+    from meshes.geometry import surface_distance
+
+    rng = np.random.default_rng(1)
+    P = rng.uniform(-6e-3, 6e-3, (40, 3))
+    u, v = rng.uniform(0, 1, (2, 20000))
+    cyl = Cylinder("c", (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 4e-3, 3e-3)
+    th = 2 * np.pi * u
+    lat = np.column_stack([2e-3 * np.cos(th), -1.5e-3 + 3e-3 * v, 2e-3 * np.sin(th)])
+    rr = 2e-3 * np.sqrt(v)
+    caps = np.vstack([np.column_stack([rr * np.cos(th), np.full_like(rr, s), rr * np.sin(th)]) for s in (-1.5e-3, 1.5e-3)])
+    box = Cuboid("b", (0.0, 0.0, 0.0), (4e-3, 2e-3, 3e-3))
+    faces = []
+    for a in range(3):
+        for sgn in (-1, 1):
+            f = rng.uniform(-0.5, 0.5, (8000, 3)) * np.array(box.size)
+            f[:, a] = sgn * box.size[a] / 2
+            faces.append(f)
+    sph = Sphere("s", (1e-3, 0.0, 0.0), 5e-3)
+    d = rng.normal(size=(20000, 3))
+    sp_pts = np.array(sph.center) + sph.radius * d / np.linalg.norm(d, axis=1, keepdims=True)
+    for body, S in ((cyl, np.vstack([lat, caps])), (box, np.vstack(faces)), (sph, sp_pts)):
+        dist, _ = surface_distance(body, P)
+        brute = np.min(np.linalg.norm(P[:, None, :] - S[None], axis=2), axis=1)
+        assert np.all(dist <= brute + 1e-9) and np.all(brute - dist < 1.5e-4), (body.name, np.max(brute - dist))
+
+
+def test_curved_mesh_bases_equal_those_of_the_plain_mapping():
+    """The curved meshes remember the last Jacobian (one computation per basis instead of one per
+    basis function): the basis gradients and weights equal those of scikit-fem's own mapping."""
+    from skfem import Basis, ElementTetP2
+    from skfem.mapping import MappingIsoparametric
+
+    sm = build_mesh([Sphere("s", (0.0, 0.0, 0.0), 2e-3)], "3d", resolution=0.5, curved=True)
+    mesh = sm.mesh
+    plain = MappingIsoparametric(mesh, mesh.elem(), mesh.bndelem)
+    b1 = Basis(mesh, ElementTetP2(), intorder=4)
+    b2 = Basis(mesh, ElementTetP2(), mapping=plain, intorder=4)
+    assert np.array_equal(b1.dx, b2.dx)
+    for f1, f2 in zip(b1.basis, b2.basis):
+        assert np.array_equal(f1[0].grad, f2[0].grad)
