@@ -76,7 +76,7 @@ from meshes.builders import SceneMesh, build_mesh
 from meshes.geometry import Cuboid, Cylinder, Rectangle, Sphere
 
 __all__ = ["MU0", "ConvergenceError", "PermanentMagnet", "SoftMagnetic", "FieldSolution",
-           "solve_field", "solve_scene", "choose_model", "BOUNDARIES"]
+           "solve_field", "solve_scene", "choose_model", "BOUNDARIES", "ball_quadrature"]
 
 BOUNDARIES = ("dirichlet", "robin", "kelvin")
 #: largest relative tolerance of a Newton step's linear solve (inexact Newton forcing term cap)
@@ -234,8 +234,21 @@ def _element(mesh, order):
     return ElementTetP1() if order == 1 else ElementTetP2()
 
 
-def _linear_solve(A, b, solver, tol, maxiter=500):
-    """Solve the SPD system; returns (x, relative residual, solver used, iterations)."""
+def _amg_hierarchy(A):
+    """Smoothed-aggregation AMG hierarchy of an SPD matrix (pyamg).
+
+    Jacobi-smoothed prolongation with 'local' (row-sum) weighting: no spectral-radius estimate
+    per level, which cost half of the set-up; same CG iteration counts (measured)."""
+    import pyamg
+
+    return pyamg.smoothed_aggregation_solver(A.tocsr(), symmetry="hermitian", max_coarse=500, coarse_solver="splu",
+                                             smooth=("jacobi", {"omega": 4.0 / 3.0, "weighting": "local"}))
+
+
+def _linear_solve(A, b, solver, tol, maxiter=500, hierarchy=None):
+    """Solve the SPD system; returns (x, relative residual, solver used, iterations).
+
+    ``hierarchy``: an AMG hierarchy to use for ``solver="amg"`` (its finest matrix must be A)."""
     import scipy.sparse.linalg as spla
 
     nb = np.linalg.norm(b)
@@ -247,12 +260,7 @@ def _linear_solve(A, b, solver, tol, maxiter=500):
         x = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", options=dict(SymmetricMode=True)).solve(b)
         it = 1
     elif solver == "amg":
-        import pyamg
-
-        # Jacobi-smoothed prolongation with 'local' (row-sum) weighting: no spectral-radius
-        # estimate per level, which cost half of the set-up; same CG iteration counts (measured)
-        ml = pyamg.smoothed_aggregation_solver(A.tocsr(), symmetry="hermitian", max_coarse=500, coarse_solver="splu",
-                                               smooth=("jacobi", {"omega": 4.0 / 3.0, "weighting": "local"}))
+        ml = hierarchy if hierarchy is not None else _amg_hierarchy(A)
         res = []
         x = ml.solve(b, tol=tol, accel="cg", maxiter=maxiter, residuals=res)
         it = len(res)
@@ -602,6 +610,43 @@ class FieldSolution:
         B = MU0 * mu[None] * H + br[:, e]
         return self._model_to_thesis(B, P) * factor
 
+    def B_mean(self, points, radii) -> np.ndarray:
+        """Flux density (n, 3) T at thesis points (n, 3) m from its mean over a ball around each point.
+
+        In a region free of sources and of uniform linear permeability (air, a uniformly
+        magnetised linear magnet, a linear soft body) every Cartesian component of B is harmonic,
+        so its mean over any ball inside the region equals its value at the centre (Gauss's
+        mean-value theorem; e.g. Evans, *Partial Differential Equations*, 2nd ed., Sec. 2.2.2).
+        The mean of the raw element gradient over a ball of a few elements' radius cancels the
+        element-scale oscillation of the pointwise gradient: an "extraction" of a point value
+        from a smooth functional of the solution (Babuska & Miller, IJNME 20 (1984) 1085), which
+        converges much faster than the point value and regularly enough for Richardson
+        extrapolation (measured: benchmarks/peer_fem.py, case a).
+
+        Parameters
+        ----------
+        points : (n, 3) m
+        radii : (n,) m
+            Ball radius per point; each ball must lie inside ONE such region (and inside the
+            meshed air ball). A radius 0 returns the recovered point value (:meth:`B`).
+
+        The quadrature is :func:`ball_quadrature` (1024 points per ball, exact to degree 15).
+        """
+        P = np.atleast_2d(np.asarray(points, float))
+        rho = np.broadcast_to(np.asarray(radii, float), (P.shape[0],)).copy()
+        if P.shape[1] != 3 or not np.all(np.isfinite(rho)) or np.any(rho < 0):
+            raise ValueError("B_mean: points must be (n, 3) and radii (n,) finite lengths >= 0 (m)")
+        Q, W = ball_quadrature()
+        out = np.empty_like(P)
+        ball = rho > 0
+        if np.any(~ball):
+            out[~ball] = self.B(P[~ball])
+        if np.any(ball):
+            X = P[ball, None, :] + rho[ball, None, None] * Q[None]
+            Bq = self.B(X.reshape(-1, 3), recovered=False).reshape(X.shape)
+            out[ball] = np.einsum("nqc,q->nc", Bq, W)
+        return out
+
     def B_on_line(self, start, end, n=101):
         """Points (n, 3) evenly spaced from ``start`` to ``end`` (m) and B there (n, 3), T."""
         s = np.linspace(0.0, 1.0, n)[:, None]
@@ -613,6 +658,27 @@ class FieldSolution:
         a, b = np.meshgrid(np.linspace(0, 1, nu), np.linspace(0, 1, nv))
         P = np.asarray(origin, float) + a[..., None] * np.asarray(u, float) + b[..., None] * np.asarray(v, float)
         return P, self.B(P.reshape(-1, 3)).reshape(P.shape)
+
+
+def ball_quadrature(n_radial: int = 8, n_polar: int = 8, n_azimuth: int = 16):
+    """Points (m, 3) in the unit ball and weights (m,) summing to 1 (the mean over the ball).
+
+    Product rule: Gauss-Legendre in the radius (weight 3 r^2), Gauss-Legendre in cos(theta) and
+    the trapezoidal rule in phi; exact for every polynomial of degree <= min(2 n_radial - 1,
+    2 n_polar - 1, n_azimuth - 1) (15 by default), so the mean of a harmonic field over the ball is
+    its centre value up to the field's higher Taylor terms.
+    """
+    xr, wr = np.polynomial.legendre.leggauss(int(n_radial))
+    r = 0.5 * (xr + 1.0)
+    w_r = 0.5 * wr * 3.0 * r ** 2                 # int_0^1 3 r^2 dr = 1
+    ct, wt = np.polynomial.legendre.leggauss(int(n_polar))
+    st = np.sqrt(1.0 - ct ** 2)
+    ph = 2.0 * np.pi * (np.arange(int(n_azimuth)) + 0.5) / n_azimuth
+    dirs = np.stack([np.outer(st, np.cos(ph)), np.outer(st, np.sin(ph)), np.outer(ct, np.ones_like(ph))], -1)
+    w_d = np.outer(0.5 * wt, np.full(ph.size, 1.0 / ph.size))
+    Q = (r[:, None, None] * dirs.reshape(1, -1, 3)).reshape(-1, 3)
+    W = (w_r[:, None] * w_d.reshape(1, -1)).ravel()
+    return Q, W
 
 
 # --------------------------------------------------------------------------- solver
@@ -632,7 +698,8 @@ def _weights(basis, scene, model):
 def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.0, 0.0, 0.0), order: int = 2,
                 boundary: str | None = None, solver: str = "auto", tol: float = 1e-9,
                 nonlinear_tol: float = 1e-8, max_iterations: int = 40, reason: str = "",
-                newton: str = "reduced", planes: Mapping[str, str] | None = None) -> FieldSolution:
+                newton: str = "reduced", planes: Mapping[str, str] | None = None,
+                initial: "FieldSolution | None" = None) -> FieldSolution:
     """Solve the reduced-scalar-potential problem on a meshed scene.
 
     Parameters
@@ -662,6 +729,10 @@ def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.
     planes : mapping plane -> "symmetric" | "antisymmetric", optional
         Condition on each mirror plane cutting the mesh (``scene.planes``): symmetric potential
         (natural condition d(phi)/dn = 0) or antisymmetric (phi = 0). Required for every plane.
+    initial : FieldSolution, optional
+        A solution of the same scene on another (coarser) mesh. Newton then starts from a linear
+        solve with the secant permeability mu_r(|H|) of that solution at this mesh's nonlinear
+        elements, instead of from phi = 0 (same solution, fewer Newton steps).
 
     Returns
     -------
@@ -677,7 +748,7 @@ def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.
     with _single_threaded_blas():
         return _solve_field(scene, materials, B_applied=B_applied, order=order, boundary=boundary, solver=solver,
                             tol=tol, nonlinear_tol=nonlinear_tol, max_iterations=max_iterations, reason=reason,
-                            newton=newton, planes=dict(planes or {}))
+                            newton=newton, planes=dict(planes or {}), initial=initial)
 
 
 @contextmanager
@@ -695,7 +766,7 @@ def _single_threaded_blas():
 
 
 def _solve_field(scene, materials, *, B_applied, order, boundary, solver, tol, nonlinear_tol, max_iterations, reason,
-                 newton, planes):
+                 newton, planes, initial=None):
     from skfem import Basis, FacetBasis, asm, condense
 
     t0 = time.perf_counter()
@@ -799,8 +870,11 @@ def _solve_field(scene, materials, *, B_applied, order, boundary, solver, tol, n
         phi, rel, it = sub_solve(A, b, None)
         info.update(residual=rel, iterations=it, nonlinear_iterations=0)
     elif newton == "reduced":
+        mu_start = None
+        if initial is not None:
+            mu_start = _secant_permeability(initial, basis, nl, H0)
         phi, info_nl = _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, tol, nonlinear_tol,
-                                       max_iterations)
+                                       max_iterations, mu_start=mu_start)
         info.update(info_nl)
         mu_q = info_nl.pop("mu_q")
         info.pop("mu_q", None)
@@ -904,24 +978,27 @@ class _ReducedNewton:
     """
 
     def __init__(self, basis, wt, nl, fixed_elements, mu_fixed_q, src, H0, A_rob, D, solver, lin_tol):
-        from skfem import Basis, asm
+        from skfem import asm
 
         stiffness, _, source, _ = _forms()
         self.basis, self.H0, self.D, self.solver, self.lin_tol = basis, H0, D, solver, lin_tol
         N = basis.N
         mesh, elem = basis.mesh, basis.elem
-        # fixed part: assembled once on the linear elements
-        if fixed_elements.size:
-            bf = Basis(mesh, elem, elements=fixed_elements, quadrature=(basis.X, basis.W))
-            A_fix = asm(stiffness, bf, mu=mu_fixed_q[fixed_elements], wt=wt[fixed_elements])
-            s_q = np.repeat(src[:, fixed_elements, None], basis.X.shape[1], axis=2)
-            self.b_fix = asm(source, bf, s=s_q, wt=wt[fixed_elements])
-        else:
-            A_fix = sp.csr_matrix((N, N))
-            self.b_fix = np.zeros(N)
+        # fixed part: assembled once, on the whole basis with a zero coefficient on the nonlinear
+        # elements (no second basis on the linear elements: on curved meshes its isoparametric
+        # mapping cost as much as the main one); the zeros keep the nonlinear blocks in the
+        # sparsity pattern, which is therefore the final one
+        is_fixed = np.zeros(basis.nelems, bool)
+        is_fixed[fixed_elements] = True
+        mu_masked = np.where(is_fixed[:, None], mu_fixed_q, 0.0)
+        A_fix = asm(stiffness, basis, mu=mu_masked, wt=wt)
+        s_q = np.repeat((src * is_fixed[None])[:, :, None], basis.X.shape[1], axis=2)
+        self.b_fix = asm(source, basis, s=s_q, wt=wt)
         if A_rob is not None:
             A_fix = A_fix + A_rob
         A_fix = A_fix.tocsr()
+        A_fix.sum_duplicates()
+        A_fix.sort_indices()
         self.A_fix = A_fix
         # nonlinear elements: gradients of the basis functions at the quadrature points
         self.elements = np.concatenate([idx for idx, _ in nl.values()])
@@ -935,22 +1012,28 @@ class _ReducedNewton:
         self.G = np.stack([np.asarray(basis.basis[a][0].grad)[:, e] for a in range(nb)])  # (nb, dim, ne, nq)
         self.wdx = (wt[e] * basis.dx[e])  # (ne, nq)
         self.edofs = basis.element_dofs[:, e]  # (nb, ne)
-        # sparsity pattern: union of the fixed matrix and the nonlinear element blocks
-        cf = A_fix.tocoo()
+        # sparsity pattern: the fixed matrix's (it holds the nonlinear blocks, see above); the
+        # position of each nonlinear element-matrix entry in it by a search in the sorted keys
         rows_b = np.repeat(self.edofs[:, None, :], nb, axis=1).ravel()  # (a, b, e) -> row = dof a
         cols_b = np.repeat(self.edofs[None, :, :], nb, axis=0).ravel()
-        keys = np.concatenate([cf.row.astype(np.int64) * N + cf.col, rows_b.astype(np.int64) * N + cols_b])
-        uk, inv = np.unique(keys, return_inverse=True)
-        nf = cf.nnz
-        self.inv_b = inv[nf:]
-        self.nnz = uk.size
-        self.fixed_data = np.bincount(inv[:nf], weights=cf.data, minlength=uk.size)
-        r, c = uk // N, uk % N
-        self.indices = c.astype(np.int32 if N < 2**31 else np.int64)
-        self.indptr = np.searchsorted(r, np.arange(N + 1)).astype(self.indices.dtype)
+        # union pattern from positive values only (assembly may drop zeros; |A| + 1 cannot cancel)
+        ones_b = sp.csr_matrix((np.ones(rows_b.size), (rows_b, cols_b)), shape=(N, N))
+        Pm = (abs(A_fix) + ones_b).tocsr()
+        Pm.sort_indices()
+
+        def keys(M):
+            return np.repeat(np.arange(N, dtype=np.int64), np.diff(M.indptr)) * N + M.indices
+
+        keys_p = keys(Pm)
+        self.inv_b = np.searchsorted(keys_p, rows_b.astype(np.int64) * N + cols_b)
+        self.nnz = keys_p.size
+        self.fixed_data = np.zeros(self.nnz)
+        self.fixed_data[np.searchsorted(keys_p, keys(A_fix))] = A_fix.data
+        self.indices = Pm.indices.astype(np.int32 if N < 2**31 else np.int64)
+        self.indptr = Pm.indptr.astype(self.indices.dtype)
         # Dirichlet-condensed sub-pattern (interior dofs I)
         self.I = np.setdiff1d(np.arange(N), D)
-        P = sp.csr_matrix((np.arange(1, uk.size + 1, dtype=float), self.indices, self.indptr), shape=(N, N))
+        P = sp.csr_matrix((np.arange(1, self.nnz + 1, dtype=float), self.indices, self.indptr), shape=(N, N))
         PI = P[self.I][:, self.I].tocsr()
         PI.sort_indices()
         self.sub_map = PI.data.astype(np.int64) - 1
@@ -995,15 +1078,43 @@ class _ReducedNewton:
         return self.fixed_data + np.bincount(self.inv_b, weights=ke.ravel(), minlength=self.nnz)
 
     def solve(self, data, rhs, tol):
+        """Newton correction. With AMG the hierarchy of the first step is kept and only its finest
+        matrix (and so the smoother on it) is replaced by the new Jacobian: the coarse levels
+        change little between Newton steps. Measured on the free chain (60k DOFs, 7 steps): CG
+        iterations 7-29 instead of 7-25, set-up 0.17 s instead of 1.13 s, linear solves 2.4 s
+        instead of 3.1 s. A fresh hierarchy is built when the kept one needs more than twice
+        the iterations of its first use plus 20, or fails."""
         AI = sp.csr_matrix((data[self.sub_map], self.sub_indices, self.sub_indptr), shape=(self.nI, self.nI))
-        xI, rel, _, it = _linear_solve(AI, rhs[self.I], self.solver, tol)
+        if self.solver != "amg":
+            xI, rel, _, it = _linear_solve(AI, rhs[self.I], self.solver, tol)
+        else:
+            fresh = getattr(self, "_ml", None) is None
+            if fresh:
+                self._ml = _amg_hierarchy(AI)
+            else:
+                self._ml.levels[0].A = AI
+            try:
+                xI, rel, _, it = _linear_solve(AI, rhs[self.I], "amg", tol, hierarchy=self._ml)
+                if not fresh and it > 2 * self._ml_its + 20:
+                    raise ConvergenceError("kept AMG hierarchy degraded", rel)
+            except ConvergenceError:
+                if fresh:
+                    raise
+                self._ml = _amg_hierarchy(AI)
+                fresh = True
+                xI, rel, _, it = _linear_solve(AI, rhs[self.I], "amg", tol, hierarchy=self._ml)
+            if fresh:
+                self._ml_its = it
         x = np.zeros(self.basis.N)
         x[self.I] = xI
         return x, rel, it
 
 
-def _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, lin_tol, tol, max_iterations):
-    """Newton iteration with :class:`_ReducedNewton`; returns (phi, info)."""
+def _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, lin_tol, tol, max_iterations, mu_start=None):
+    """Newton iteration with :class:`_ReducedNewton`; returns (phi, info).
+
+    ``mu_start`` (n_nonlinear_elements,): permeability of the nonlinear elements (their order in
+    ``nl``) for a first, linear solve that replaces the start from phi = 0."""
     ne = basis.nelems
     is_nl = np.zeros(ne, bool)
     for idx, _ in nl.values():
@@ -1016,8 +1127,18 @@ def _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, lin_tol, tol
     # scale: the source vector with the initial permeability (residual at phi = 0)
     scale = max(float(np.linalg.norm(F)), 1e-300)
     res = 1.0
-    history = [res]
     lin_its = []
+    if mu_start is not None:
+        # the secant permeability of a coarser solution: one linear solve gives a field close to
+        # the nonlinear one (and, unlike an interpolated potential, without mesh-scale noise)
+        g0, Hs, _, _ = st
+        mu0 = np.repeat(np.asarray(mu_start, float)[:, None], Hs.shape[-1], axis=1)
+        data = op.jacobian_data((g0, Hs, mu0, np.zeros_like(mu0)))
+        phi, _, lit = op.solve(data, -F, 1e-3)
+        lin_its.append(int(lit))
+        F, st = op.residual(phi)
+        res = float(np.linalg.norm(F)) / scale
+    history = [res]
     for it in range(1, max_iterations + 1):
         if res < tol:
             break
@@ -1047,6 +1168,19 @@ def _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, lin_tol, tol
     return phi, {"residual_nonlinear": res, "nonlinear_iterations": len(history) - 1,
                  "residual_history": history, "residual": res, "iterations": int(sum(lin_its)),
                  "linear_iterations": lin_its, "mu_q": mu_out}
+
+
+def _secant_permeability(coarse: "FieldSolution", basis, nl, H0) -> np.ndarray:
+    """mu_r(|H|) of ``coarse`` at the centroids of this basis' nonlinear elements (``nl`` order)."""
+    if not isinstance(coarse, FieldSolution):
+        raise ValueError(f"initial = {coarse!r}: must be a FieldSolution of the same scene")
+    mesh = basis.mesh
+    out = []
+    for idx, law in nl.values():
+        X = mesh.p[:, mesh.t[:, idx]].mean(axis=1)  # vertex centroids, model coordinates
+        _, H = coarse._H_model_points(X)
+        out.append(np.asarray(law.mu_r(np.linalg.norm(H, axis=0)), float))
+    return np.concatenate(out)
 
 
 def solve_scene(bodies, materials, *, model: str = "auto", resolution: float = 1.0, boundary: str = "kelvin",
