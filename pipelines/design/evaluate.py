@@ -40,7 +40,7 @@ def remanence_scaling(scene) -> tuple[bool, str]:
     if any(abs(x) > 0 for x in scene.external.B):
         return False, "an applied field [external] does not scale with the magnets' remanence"
     if scene.forces.infinite:
-        return False, "forces.infinite: the two-cell protocol needs a saturating law (a linear mu_r has no contact limit)"
+        return False, "forces.infinite: the infinite chain's bead-bead contact of linear beads has no mesh limit (use a saturating bh)"
     return True, "linear materials (constant mu_r, no applied field): every force scales as B_r^2"
 
 

@@ -19,8 +19,8 @@
     [forces]
     method = "volume"          # volume | shell | surface (Maxwell stress)
     infinite = false           # also compute the infinite chain's F0 (periodic cell)
-    infinite_method = "two-cell"   # two-cell (the thesis' shrinking-gap protocol) | periodic (one period: the load
-                                   # across the contact plane, magnets' share included: a long-chain estimate)
+    infinite_method = "periodic"   # periodic (one period of the chain: the load across the contact plane, a
+                                   # long-chain estimate) | two-cell (the thesis' shrinking-gap protocol: two beads)
     infinite_gaps = ["100 um", "10 um", "1 um", 0]   # gaps of the two-cell protocol
 
     [support]                  # what the beads rest on (the only place that says it)
@@ -83,7 +83,7 @@ class ModelSection(SceneModel):
 class ForcesSection(SceneModel):
     method: Literal["volume", "shell", "surface"] = "volume"
     infinite: StrictBool = False
-    infinite_method: Literal["periodic", "two-cell"] = "two-cell"
+    infinite_method: Literal["periodic", "two-cell"] = "periodic"
     infinite_gaps: tuple[non_negative(Length), ...] = (1e-4, 1e-5, 1e-6, 0.0)
 
     @field_validator("infinite_gaps")

@@ -3,9 +3,9 @@
 The scene's bodies (:mod:`pipelines.structure`) become :mod:`meshes.geometry` bodies and
 :mod:`magnetics` materials; :func:`magnetics.solve.solve_forces` refines the model until every
 support load F_i and contact load F0 meets ``model.tolerance`` (Richardson error estimates) or
-the budget runs out. The infinite chain's F0 (``forces.infinite``) comes from the thesis'
-two-cell protocol (two cells brought together through shrinking gaps) or from one period of the
-chain (``forces.infinite_method = "periodic"``).
+the budget runs out. The infinite chain's F0 (``forces.infinite``) comes from one period of the chain (the default,
+``forces.infinite_method = "periodic"``) or from the thesis' two-cell protocol (two cells brought
+together through shrinking gaps, ``"two-cell"``).
 """
 from __future__ import annotations
 
@@ -153,7 +153,8 @@ def _periodic(scene, accept_unconverged, progress) -> tuple[Load, dict]:
     The value is the load across the cell's contact plane. It holds the whole interaction of the
     two half-chains, the magnets' share included, so it estimates a long chain's interior bead
     load to about 5 % (3D, 440C, B_r = 1.37 T: 0.586 N against 0.50-0.58 N at the centre contact
-    of 5- to 9-bead chains, docs/magnetics_solve.md); the two-cell protocol stays the default.
+    of 5- to 9-bead chains, docs/magnetics_solve.md). The default: the two-cell protocol's value
+    describes two beads (1.014 N there), about twice a long chain's interior load.
     """
     from magnetics.solve import solve_periodic_F0
 

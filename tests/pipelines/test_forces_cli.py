@@ -132,6 +132,7 @@ def test_infinite_chain_two_cell_protocol_planar(tmp_path, capsys):
     {mat}
     [forces]
     infinite = true
+    infinite_method = "two-cell"
     infinite_gaps = ["1 um", 0]
     """
     sat = _write(tmp_path, body.format(mat='bh = "440C"'), "sat.toml")
@@ -179,3 +180,39 @@ def test_periodic_cell_reaches_the_scene(tmp_path, capsys):
     inf, two = out["F0_infinite"], out["contacts"][0]["F0"]
     assert inf["source"] == "fem, periodic cell" and inf["converged"] and 0 < inf["error_estimate"] <= 0.02 * inf["value"]
     assert 0 < inf["value"] < two["value"]
+
+
+def test_infinite_flag_defaults_to_the_periodic_cell(tmp_path, capsys):
+    """``magran forces --infinite`` on a scene without [forces] computes the infinite chain's F0 from
+    the periodic cell (the default method) and prints it with its error bar next to the symmetry
+    planes used; the value must lie below the two-bead F0 (the two-bead contact also carries both
+    magnets' end fields: planar measured 3.90 vs 2.43 N, see test_periodic_cell_reaches_the_scene)."""
+    p = tmp_path / "p.toml"
+    p.write_text(textwrap.dedent("""
+    [model]
+    dimension = "planar"
+    depth = "4 mm"
+    tolerance = "2 %"
+    [layout]
+    kind = "chain"
+    count = 2
+    diameter = "15.875 mm"
+    magnet_gap = "10 mm"
+    [layout.magnet]
+    shape = "rectangle"
+    size = ["4 mm", "10 mm"]
+    remanence = "1.37 T"
+    [layout.bead]
+    bh = "440C"
+    """))
+    assert main(["forces", str(p), "--infinite", "-q"]) == 0
+    text = capsys.readouterr().out
+    assert "symmetry planes: x = 0 mm (phi = 0)" in text  # alternating magnets: antisymmetric about the cell centre
+    line = [ln for ln in text.splitlines() if ln.startswith("infinite chain")][0]
+    assert "(fem, periodic cell)" in line and "UNVERIFIED" not in line
+    inf = float(line.split("F0 =")[1].split("±")[0])
+    two = float([ln for ln in text.splitlines() if ln.startswith("contact (0, 1)")][0].split("F0 =")[1].split("±")[0])
+    assert 0 < inf < two
+    with pytest.raises(SystemExit) as e:  # argparse: one line naming the choices, status 2
+        main(["forces", str(p), "--infinite", "--infinite-method", "bogus"])
+    assert e.value.code == 2 and "two-cell" in capsys.readouterr().err
