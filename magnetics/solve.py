@@ -629,7 +629,9 @@ def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), m
                 worst = max(gate, key=lambda q: q[1].error / max(q[1].tolerance, 1e-300)) if gate else None
                 progress(f"level {k}: resolution {res:.3g}, {lv['dofs']} dofs, "
                          f"{sum(lv['times'].values()):.2f} s" + (f"; worst {worst[0]} = {worst[1]}" if worst else ""))
-            if len(levels) >= 2 and all(e.converged for _, e in gate):
+            # quantities with no mesh limit (accept_unconverged) are not refined for: more levels
+            # would only spend the budget on a number that keeps moving
+            if len(levels) >= 2 and all(e.converged or _SINGULAR_NOTE in e.method for _, e in gate):
                 break
             n_next, t_next = _predict_next(levels, _refine(model, dim), dim_mesh)
             elapsed = time.perf_counter() - t_start
@@ -685,10 +687,13 @@ def _singular_contacts(bodies, mats):
     return [(a.name, b.name) for k, a in enumerate(soft) for b in soft[k + 1:] if _touch(a, b)]
 
 
+_SINGULAR_NOTE = "; no mesh-converged value (linear permeable bodies in point contact)"
+
+
 def _mark_singular(ests, singular):
     """Estimates of quantities carried by a singular contact: converged = False, error = inf."""
     names = {n for pair in singular for n in pair}
-    note = "; no mesh-converged value (linear permeable bodies in point contact)"
+    note = _SINGULAR_NOTE
 
     def bad(e):
         return Estimate(e.value, math.inf, False, e.levels, e.order, e.unit, e.method + note, e.extrapolated,

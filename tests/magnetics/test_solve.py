@@ -91,6 +91,10 @@ def test_linear_beads_in_point_contact_have_no_converged_force():
                       accuracy=Accuracy(tolerance=0.05, max_dofs=3000, accept_unconverged=True))
     F0 = ft.contacts[0].F0
     assert not F0.converged and F0.error == math.inf and "unverified" in str(F0)
+    # refining further cannot help such a number: two levels, not the whole budget (a planar copy of
+    # this stack had once refined for 200 s to the default budget)
+    ft = solve_forces(bodies, mats, contacts=[(0, 1)], accuracy=Accuracy(tolerance=0.05, accept_unconverged=True))
+    assert len(ft.levels) == 2 and ft.contacts[0].F0.error == math.inf
     # the same stack with the saturating curve is not refused (test_stack_F0_is_checked_against_its_own_size)
 
 
