@@ -365,7 +365,8 @@ def _harmonics(c: _Common, h) -> AnalysisOutput:
 def _spectrum(c: _Common, s) -> AnalysisOutput:
     out = AnalysisOutput()
     beads = list(s.beads) if s.beads else [int(c.fld.sites[-1])]
-    drive_f = c.drive.get("frequency")
+    # harmonics of the drive only for a periodic drive: a pulse's "frequency" sets its duration
+    drive_f = c.drive.get("frequency") if c.drive.get("kind") == "ramped-sine" else None
     out.result = {}
     for b in beads:
         tw = s.window or (None, None)

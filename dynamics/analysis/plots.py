@@ -263,7 +263,9 @@ def plot_spectrum(spec, *, title: str | None = None, ax=None, db: bool = True, f
                   marks_hz=None):
     """Amplitude spectrum of one bead (dB re its maximum by default)."""
     fig, ax = _figure_axes(ax, (6.5, 3.8))
-    m = spec.frequency_hz <= (f_max_hz or spec.frequency_hz[-1])
+    if f_max_hz is None:  # up to where the dB plot shows something (and the marks), not to Nyquist
+        f_max_hz = min(spec.frequency_hz[-1], 1.2 * max([spec.band_edge_hz()] + list(marks_hz or [])))
+    m = spec.frequency_hz <= f_max_hz
     y = spec.amplitude_db() if db else spec.amplitude
     ax.plot(spec.frequency_hz[m] / 1e3, y[m], lw=1)
     for fm in (marks_hz or []):

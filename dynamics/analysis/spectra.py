@@ -38,6 +38,12 @@ class Spectrum:
         ref = np.max(self.amplitude) if reference is None else reference
         return 20 * np.log10(np.maximum(self.amplitude, np.finfo(float).tiny) / ref)
 
+    def band_edge_hz(self, db_range: float = 100.0) -> float:
+        """Highest frequency (Hz) whose amplitude is within ``db_range`` dB of the maximum: where a
+        plot of the spectrum in dB (range ``-db_range`` .. 0) stops showing anything."""
+        above = np.flatnonzero(self.amplitude_db() >= -db_range)
+        return float(self.frequency_hz[above[-1]]) if above.size else float(self.frequency_hz[-1])
+
     def at(self, f_hz: float) -> float:
         """Amplitude at the bin nearest ``f_hz``."""
         return float(self.amplitude[np.argmin(np.abs(self.frequency_hz - f_hz))])

@@ -73,15 +73,18 @@ def _dispersion_map(d: Mapping, unit: str) -> str:
 
 
 def _spectrum(d: Mapping, unit: str) -> str:
+    entries = [(bead, e) for bead, e in d.items() if isinstance(e, Mapping)]
+    # the harmonic columns only when the drive is periodic (the analysis omits them for a pulse)
+    harm = any(e.get("harmonics_amplitude") for _, e in entries)
     rows = []
-    for bead, e in d.items():
-        if not isinstance(e, Mapping):
-            continue
+    for bead, e in entries:
         h = e.get("harmonics_amplitude") or {}
-        rows.append([int(bead) if str(bead).isdigit() else bead, e.get("peak_hz"), e.get("peak_amplitude"), h.get("h1"), h.get("h2"), h.get("h3"),
-                     Raw(f"<a href='{e['csv']}'>{e['csv']}</a>") if e.get("csv") else ""])
+        rows.append([int(bead) if str(bead).isdigit() else bead, e.get("peak_hz"), e.get("peak_amplitude")]
+                    + ([h.get("h1"), h.get("h2"), h.get("h3")] if harm else [])
+                    + [Raw(f"<a href='{e['csv']}'>{e['csv']}</a>") if e.get("csv") else ""])
     u = f" ({unit})" if unit else ""
-    return table(rows, ["bead", "peak (Hz)", f"peak amplitude{u}", f"at f₁{u}", f"at 2f₁{u}", f"at 3f₁{u}", "data"])
+    return table(rows, ["bead", "peak (Hz)", f"peak amplitude{u}"]
+                 + ([f"at f₁{u}", f"at 2f₁{u}", f"at 3f₁{u}"] if harm else []) + ["data"])
 
 
 def _group_velocity(d: Mapping, unit: str) -> str:

@@ -197,6 +197,9 @@ def spectrum_figure(spectra, *, db: bool = True, f_max_hz: float | None = None, 
     import plotly.graph_objects as go
 
     spectra = [spectra] if hasattr(spectra, "frequency_hz") else list(spectra)
+    if f_max_hz is None and spectra:  # up to where the dB plot shows something (and the marks), not to Nyquist
+        f_max_hz = min(max(s.frequency_hz[-1] for s in spectra),
+                       1.2 * max([s.band_edge_hz() for s in spectra] + list(marks_hz or [])))
     fig = go.Figure()
     for spec in spectra:
         m = spec.frequency_hz <= (f_max_hz or spec.frequency_hz[-1])

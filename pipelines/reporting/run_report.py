@@ -361,7 +361,8 @@ def _analysis_section(summary, out_dir: Path, disp, dataset, analyses) -> Sectio
         elif name == "spectrum":
             specs = _spectra_for(key, entry, analyses, out_dir, info)
             if specs:
-                marks = [h * drive["frequency"] for h in (1, 2, 3)] if drive.get("frequency") else None
+                periodic = drive.get("frequency") and drive.get("kind") == "ramped-sine"  # a pulse has no harmonics
+                marks = [h * drive["frequency"] for h in (1, 2, 3)] if periodic else None
                 fig = figure_div(spectrum_figure(specs, marks_hz=marks), div_id=f"plot-spectra{tag}")
                 plotly_used = True
             png = None

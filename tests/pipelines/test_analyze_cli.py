@@ -256,3 +256,26 @@ def test_requested_resolution_beyond_the_data_is_an_error(tmp_path, capsys):
     assert main(["analyze", str(tmp_path / "m.csv"), "--out", str(tmp_path / "o"), "--scene", str(scene),
                  "--no-plots"]) == 2
     assert "needs a record of 0.2 s" in capsys.readouterr().err
+
+
+def test_a_pulse_has_no_harmonics_and_the_spectrum_plot_ends_where_its_content_does():
+    """A haversine's "frequency" sets its duration, not a period: no harmonic columns for it; the
+    spectrum's plotted band ends where the dB plot (down to -100 dB) stops showing anything."""
+    from dynamics.analysis import as_space_time
+    from dynamics.analysis.spectra import Spectrum
+    from pipelines.analyses import AnalysisContext, run_analyses
+    from pipelines.reporting.interactive import spectrum_figure
+    from pipelines.scene.analysis_section import AnalysisSection
+
+    fs = 40e3
+    t = np.arange(4000)[:, None] / fs
+    u = np.cos(2 * np.pi * 3000 * t - 0.5 * np.arange(12)[None, :])
+    fld = as_space_time(u, sampling_rate_hz=fs, spacing_m=A)
+    ctx = AnalysisContext(drive={"kind": "haversine", "frequency": 3000.0, "amplitude": 1e-9, "start": 0.0})
+    res = run_analyses(fld, AnalysisSection(spectrum=True), context=ctx, plots=False)
+    assert "harmonics_amplitude" not in res.summary()["spectrum"]["11"]
+    f = np.linspace(0, 20e3, 201)
+    sp = Spectrum(f, 10 ** (-f / 2e3), np.zeros_like(f), 100.0, 0)  # -10 dB per kHz: -100 dB at 10 kHz
+    assert sp.band_edge_hz() == pytest.approx(10e3)
+    fig = spectrum_figure(sp)
+    assert max(fig.data[0].x) == pytest.approx(12.0, abs=0.1)  # kHz: 1.2 x the band edge, not Nyquist (20)
