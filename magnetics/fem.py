@@ -62,6 +62,7 @@ solver, residual, iterations, boundary). Methods:
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from contextlib import contextmanager
@@ -223,15 +224,26 @@ def _forms():
 
 
 def _element(mesh, order):
+    """Lagrange element of ``order`` for the mesh's cells (P1-P4 on triangles and tetrahedra).
+
+    P1/P2 tetrahedra are scikit-fem's; P3/P4 are :mod:`magnetics.elements` (they need a
+    vertex-sorted mesh, :func:`magnetics.elements.vertex_sorted_mesh`). On a curved ``MeshTet2``
+    the field is P_order on the quadratic (isoparametric for P2) geometry mapping.
+    """
     from skfem import ElementTetP1, ElementTetP2, ElementTriP1, ElementTriP2, ElementTriP3, ElementTriP4
 
+    if isinstance(order, bool) or order not in (1, 2, 3, 4):
+        raise ValueError(f"order = {order!r}; the element order must be 1, 2, 3 or 4 (triangles and tetrahedra)")
     if mesh.p.shape[0] == 2:
-        if order not in (1, 2, 3, 4):
-            raise ValueError(f"order = {order!r}; triangle element order must be 1, 2, 3 or 4")
         return {1: ElementTriP1, 2: ElementTriP2, 3: ElementTriP3, 4: ElementTriP4}[order]()
-    if order not in (1, 2):
-        raise ValueError(f"order = {order!r}; tetrahedral element order must be 1 or 2")
-    return ElementTetP1() if order == 1 else ElementTetP2()
+    if order <= 2:
+        return ElementTetP1() if order == 1 else ElementTetP2()
+    from .elements import ElementTetP3, ElementTetP4, is_vertex_sorted
+
+    if not is_vertex_sorted(mesh):
+        raise ValueError(f"order = {order}: P{order} tetrahedra need each element's vertices in increasing "
+                         "global index (magnetics.elements.vertex_sorted_mesh)")
+    return ElementTetP3() if order == 3 else ElementTetP4()
 
 
 def _amg_hierarchy(A):
@@ -710,8 +722,9 @@ def solve_field(scene: SceneMesh, materials: Mapping[str, Any], *, B_applied=(0.
         One entry per body region (a bare number or law means a soft body with that mu_r).
     B_applied : array_like, shape (3,)
         Uniform applied flux density mu0 H0 (T, thesis coordinates).
-    order : {1, 2}
-        Lagrange element order.
+    order : {1, 2, 3, 4}
+        Lagrange element order (P3/P4 tetrahedra: :mod:`magnetics.elements`; a straight mesh
+        is used with its element vertices sorted, the returned ``scene.mesh`` is that copy).
     boundary : {"dirichlet", "robin", "kelvin"}, optional
         Open-boundary treatment; default ``"kelvin"`` if the mesh has a Kelvin ball, else ``"robin"``.
     solver : {"auto", "direct", "amg", "cg"}
@@ -798,6 +811,15 @@ def _solve_field(scene, materials, *, B_applied, order, boundary, solver, tol, n
         raise ValueError(f"B_applied = {B_applied!r} must be 3 finite numbers (T)")
     H0 = _to_model_vector(Ba, model, "B_applied") / MU0
 
+    if order in (3, 4) and mesh.p.shape[0] == 3:
+        from .elements import vertex_sorted_mesh
+
+        # edge/face nodes of P3/P4 agree between neighbours only on vertex-sorted elements; same
+        # elements and facets, so regions and boundary facet sets stay valid
+        sorted_mesh = vertex_sorted_mesh(mesh)
+        if sorted_mesh is not mesh:
+            scene = dataclasses.replace(scene, mesh=sorted_mesh)
+            mesh = sorted_mesh
     elem = _element(mesh, order)
     basis = Basis(mesh, elem, intorder=2 * order)
     ne, nqp = basis.nelems, basis.X.shape[1]

@@ -52,7 +52,8 @@ class FieldModel:
     dimension : {"auto", "planar", "axisym", "3d"}
         ``"auto"``: axisymmetric when exact, else 3D (the reason is reported).
     order : int or None
-        Lagrange order (1 or 2 on tetrahedra, 1-4 on triangles); ``None``: 2.
+        Lagrange order 1-4 (triangles and tetrahedra; P3/P4 tetrahedra on the curved P2
+        geometry by default); ``None``: 2.
     resolution : float or None
         Mesh density of the FIRST refinement level (1 = default sizes, see
         :func:`meshes.builders.build_mesh`); ``None``: chosen from the tolerance.
@@ -91,9 +92,8 @@ class FieldModel:
             raise ValueError(f"FieldModel.dimension = {self.dimension!r}: choose one of {', '.join(DIMENSIONS)}")
         if self.order is not None:
             if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) or not 1 <= self.order <= 4:
-                raise ValueError(f"FieldModel.order = {self.order!r}: must be 1 or 2 (3D) or 1-4 (planar, axisym)")
-            if self.order > 2 and self.dimension == "3d":
-                raise ValueError(f"FieldModel.order = {self.order!r}: tetrahedra support orders 1 and 2")
+                raise ValueError(f"FieldModel.order = {self.order!r}: must be an integer 1, 2, 3 or 4 "
+                                 "(Lagrange order, triangles and tetrahedra)")
             object.__setattr__(self, "order", int(self.order))
         for name in ("resolution", "outer_radius", "depth"):
             v = getattr(self, name)
@@ -303,8 +303,6 @@ def _resolve_dimension(model: FieldModel, bodies, mats, B_applied):
         dim, reason = model.dimension, f"dimension = {model.dimension!r} requested"
     if model.depth is not None and dim != "planar":
         raise ValueError(f"FieldModel.depth = {model.depth!r}: a depth applies to the planar model only")
-    if dim == "3d" and model.order is not None and model.order > 2:
-        raise ValueError(f"FieldModel.order = {model.order!r}: tetrahedra support orders 1 and 2")
     return dim, reason
 
 
@@ -559,8 +557,6 @@ def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), m
                 raise ValueError(f"contacts: beads {i} and {j} sit side by side; contact loads between them need "
                                  "FieldModel(dimension='3d')")
     order = model.order or _default_order(dim)
-    if dim == "3d" and order > 2:
-        raise ValueError(f"FieldModel.order = {order}: tetrahedra support orders 1 and 2")
     tol = accuracy.tolerance
     res0 = model.resolution or _default_resolution(dim, tol, order)
     from .symmetry import find_planes

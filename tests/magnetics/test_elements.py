@@ -133,3 +133,48 @@ def test_h1_error_converges_as_h_to_the_order(E, measured):
     e1, e2 = _h1_error(2, E), _h1_error(4, E)
     rate = np.log2(e1 / e2)
     assert abs(rate - E.order) < 0.3, rate
+
+
+def _sphere_errors(order, resolution, curved):
+    """mu_r = 700 sphere (r = 4 mm) in B0 = 0.1 T along x, 3D + Kelvin: max errors of B inside
+    (relative to the closed-form 3 mu/(mu + 2) B0) and outside (relative to B0, dipole closed form)."""
+    from magnetics import analytic as an
+    from magnetics.fem import SoftMagnetic, solve_field
+    from meshes.builders import build_mesh
+    from meshes.geometry import Sphere
+
+    B0, mu = np.array([0.1, 0.0, 0.0]), 700.0
+    rng = np.random.default_rng(0)
+    inside = rng.uniform(-1, 1, (200, 3))
+    inside = inside[np.linalg.norm(inside, axis=1) < 1][:20] * 2.5e-3
+    d = rng.normal(size=(20, 3))
+    outside = d / np.linalg.norm(d, axis=1)[:, None] * rng.uniform(5.5e-3, 9e-3, (20, 1))
+    sm = build_mesh([Sphere("bead", (0.0, 0.0, 0.0), 8e-3)], "3d", resolution=resolution, kelvin=True, curved=curved)
+    sol = solve_field(sm, {"bead": SoftMagnetic(mu)}, B_applied=B0, order=order)
+    ref = an.sphere_interior_field(mu, B0)
+    e_in = np.abs(sol.B(inside) - ref).max() / np.linalg.norm(ref)
+    e_out = np.abs(sol.B(outside) - an.sphere_in_uniform_field(outside, (0, 0, 0), 4e-3, mu, B0)).max() / 0.1
+    return sm, sol, e_in, e_out
+
+
+def test_p3_curved_sphere_in_uniform_field_beats_p2_at_equal_dofs():
+    """Closed form (Jackson, Classical Electrodynamics, Sec. 5.11). Curved (P2-geometry) meshes at
+    ~48-50k DOFs: P2 resolution 1.25 measured 5.0e-4 inside / 9.4e-3 outside, P3 resolution 0.75
+    1.2e-4 / 4.3e-3 (4x and 2x better)."""
+    sm2, sol2, e2_in, e2_out = _sphere_errors(2, 1.25, True)
+    sm3, sol3, e3_in, e3_out = _sphere_errors(3, 0.75, True)
+    assert sol3.dofs < 1.1 * sol2.dofs
+    assert sol3.mesh is sm3.mesh  # curved meshes are built vertex-sorted: used as they are
+    assert e3_in < 2.5e-4 and e3_out < 7e-3, (e3_in, e3_out)
+    assert e3_in < e2_in and e3_out < e2_out, (e2_in, e3_in, e2_out, e3_out)
+
+
+def test_p3_on_a_straight_mesh_uses_a_vertex_sorted_copy():
+    """Straight mesh (unsorted from gmsh): solved on a sorted copy with the same regions and facets;
+    interior error measured 1.9e-2 at resolution 0.5 (straight P2: 2.8e-2; the faceted sphere's
+    volume deficit dominates)."""
+    sm, sol, e_in, _ = _sphere_errors(3, 0.5, False)
+    assert not is_vertex_sorted(sm.mesh) and is_vertex_sorted(sol.mesh)
+    np.testing.assert_array_equal(np.sort(sm.mesh.t, axis=0), sol.mesh.t)
+    np.testing.assert_array_equal(sm.mesh.facets, sol.mesh.facets)
+    assert e_in < 3e-2, e_in
