@@ -8,6 +8,7 @@ a. Field of a 6 x 3 mm cylinder magnet (B_r 1.32 T) at 60 probes >= 0.5 mm from 
    0.5 % comparison). Axisymmetric and 3D.
 b. Force on an 8 mm bead (linear mu_r = 700) touching a 4 x 10 mm B_r = 1.32 T magnet (mu_r 1.05),
    axisymmetric: reference 4.6955 N +- 0.0002 N (converged independently by both codes).
+   magran: P2 and (3D) P3 tetrahedra on curved P2 geometry, single levels and verified runs.
 c. Free chain in 3D: two touching 15.875 mm beads with the saturating 440C curve
    (Frohlich-Kennelly, mu_i 700, J_s 1.40 T), alternating 4 x 10 mm B_r 1.37 T magnets with their
    top faces 10 mm below the bead centres: F0. Reference: NGSolve's finest solve (P3, fine
@@ -329,7 +330,7 @@ def mg_cylinder(order, res, dim, P):
     return int(sol.dofs), time.perf_counter() - t, B
 
 
-def mg_cylinder_verified(dim, tol, P):
+def mg_cylinder_verified(dim, tol, P, order=None):
     from magnetics.accuracy import Accuracy
     from magnetics.fem import PermanentMagnet
     from magnetics.solve import FieldModel, probe_field
@@ -337,7 +338,7 @@ def mg_cylinder_verified(dim, tol, P):
 
     m = Cylinder("m0", (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 6e-3, 3e-3)
     t = time.perf_counter()
-    fp = probe_field([m], {"m0": PermanentMagnet((0.0, 1.32, 0.0), 1.0)}, P, model=FieldModel(dimension=dim),
+    fp = probe_field([m], {"m0": PermanentMagnet((0.0, 1.32, 0.0), 1.0)}, P, model=FieldModel(dimension=dim, order=order),
                      accuracy=Accuracy(field_tolerance=tol, accept_unconverged=True, max_dofs=200_000))
     return fp, time.perf_counter() - t
 
@@ -386,7 +387,9 @@ def case_a(quick):
     runs = {"axisym": {"ngsolve": [(2, 1e-3), (3, 1e-3), (4, 1e-3), (4, 0.5e-3)],
                        "magran": [(2, 1.0), (2, 2.0), (3, 1.0), (4, 1.0)]},
             "3d": {"ngsolve": [(3, 2e-3), (4, 2e-3), (3, 1e-3)] + ([] if quick else [(4, 1.4e-3)]),
-                   "magran": [(2, 0.5), (2, 1.0), (2, 1.5)] + ([] if quick else [(2, 2.0)])}}
+                   # P3 tetrahedra (magnetics.elements) on the curved P2 geometry
+                   "magran": [(2, 0.5), (2, 1.0), (2, 1.5)] + ([] if quick else [(2, 2.0)])
+                   + [(3, 0.5), (3, 0.75)] + ([] if quick else [(3, 1.0)])}}
     for dim in ("axisym", "3d"):
         ng, mg = runs[dim]["ngsolve"], runs[dim]["magran"]
         for k in range(max(len(ng), len(mg))):   # interleaved: both codes see the same load
@@ -407,15 +410,16 @@ def case_a(quick):
                 rows.append({"code": "magran", "model": dim, "order": p, "resolution": res, "dofs": n, "seconds": dt,
                              "max_error": emax, "median_error": emed, "load": load()})
                 print("a magran", dim, p, res, n, f"{dt:.2f}s", f"max {emax:.3%}", flush=True)
-        for tol in ((0.005,) if dim == "axisym" else (0.02, 0.005)):
-            fp, dt = mg_cylinder_verified(dim, tol, P)
+        for tol, order in (((0.005, None),) if dim == "axisym" else ((0.02, None), (0.005, None), (0.005, 3))):
+            fp, dt = mg_cylinder_verified(dim, tol, P, order)
             nB = np.linalg.norm(fp.B, axis=1)
             emax, emed = err(fp.B)
             rows.append({"code": "magran (verified, probe_field)", "model": dim, "tolerance": tol, "dofs": fp.dofs,
+                         "element_order": order or 2,
                          "levels": [list(x) for x in fp.levels], "seconds": dt, "max_error": emax, "median_error": emed,
                          "converged": bool(fp.converged), "max_error_bar": float(np.max(fp.error / nB)),
                          "fraction_covered": float(np.mean(np.abs(nB - nref) <= fp.error)), "load": load()})
-            print("a magran verified", dim, tol, fp.levels, f"{dt:.2f}s", f"max {emax:.3%}", fp.converged, flush=True)
+            print("a magran verified", dim, tol, f"P{order or 2}", fp.levels, f"{dt:.2f}s", f"max {emax:.3%}", fp.converged, flush=True)
     return {"probes": int(len(P)), "reference": "magpylib 6 closed form (mu_r = 1)", "rows": rows}
 
 
@@ -462,7 +466,7 @@ def case_c(quick):
     # curved elements at the contact for some sizes: flagged by the validity check and excluded
     ng = [(2, 4e-3, 16, 0.3), (2, 3e-3, 32, 0.2), (2, 2.5e-3, 32, 0.15), (3, 3e-3, 32, 0.2)] + \
         ([] if quick else [(3, 2e-3, 32, 0.2)])
-    mg = [(2, 0.5), (2, 0.75), (2, 1.0), (2, 1.5)]
+    mg = [(2, 0.5), (2, 0.75), (2, 1.0), (2, 1.5), (3, 0.5), (3, 0.75)]
     bodies, mats, contacts = free_chain()
     for k in range(max(len(ng), len(mg))):
         if k < len(ng):
@@ -500,7 +504,7 @@ def case_c(quick):
 
 
 def _family(r):
-    return (r["code"], r.get("model"), r.get("order"))
+    return (r["code"], r.get("model"), r.get("order", r.get("element_order")))
 
 
 def envelope(rows, err_key):
@@ -561,13 +565,17 @@ def plot(res, path):
                          color=sty[code][1], alpha=0.8, label=f"{code} P{p}")
         for r in rows:
             if r["code"].startswith("magran (verified"):
-                a.loglog(r["seconds"], r["max_error"], "*", ms=14, color="C2",
-                         label=f"magran verified to {r['tolerance']:.1%}" + ("" if r["converged"] else " (not)"))
+                p = r.get("element_order", 2)
+                a.loglog(r["seconds"], r["max_error"], "*" if p == 2 else "P", ms=14, color="C2" if p == 2 else "C4",
+                         label=f"magran P{p} verified to {r['tolerance']:.1%}" + ("" if r["converged"] else " (not)"))
         a.axhline(0.02 if dim == "3d" else 0.005, color="k", lw=0.8, ls=":")
         a.set_xlabel("wall time incl. meshing (s)")
         a.set_ylabel("worst relative |B| error over 60 probes (vs magpylib)")
         a.set_title(f"(a) cylinder magnet field, {dim}")
-        a.legend(fontsize=7)
+        errs = [r["max_error"] for r in rows if r.get("max_error", 0) > 0]
+        if errs:  # room for the large markers of the verified runs at the extremes
+            a.set_ylim(0.4 * min(errs), (40.0 if dim == "3d" else 2.5) * max(errs))  # 3D: legend above the data
+        a.legend(fontsize=7, loc="upper left" if dim == "3d" else "best", ncol=2 if dim == "3d" else 1)
     a = ax[2]
     rows = res["b"]["rows"] if "b" in res else []
     for code in ("magran", "ngsolve"):
@@ -647,7 +655,8 @@ def main(argv=None):
     res["ratios"] = {}
     if "a" in res:
         res["ratios"]["a_axisym_max_error"] = ratios(res["a"]["rows"], [0.02, 0.01, 0.005, 0.002], "max_error", "axisym")
-        res["ratios"]["a_3d_max_error"] = ratios(res["a"]["rows"], [0.02, 0.01, 0.005, 0.002], "max_error", "3d")
+        res["ratios"]["a_3d_max_error"] = ratios(res["a"]["rows"], [0.02, 0.01, 0.005, 0.002, 0.001, 0.0005],
+                                                 "max_error", "3d")
     if "b" in res:
         res["ratios"]["b_force"] = ratios(res["b"]["rows"], [0.01, 0.005, 0.002, 0.001, 0.0005])
     if "c" in res:
