@@ -410,16 +410,17 @@ def case_a(quick):
                 rows.append({"code": "magran", "model": dim, "order": p, "resolution": res, "dofs": n, "seconds": dt,
                              "max_error": emax, "median_error": emed, "load": load()})
                 print("a magran", dim, p, res, n, f"{dt:.2f}s", f"max {emax:.3%}", flush=True)
-        for tol, order in (((0.005, None),) if dim == "axisym" else ((0.02, None), (0.005, None), (0.005, 3))):
+        # order None = magran's default (3D: P2 at 2 %, P3 below); P2 at 0.5 % for comparison
+        for tol, order in (((0.005, None),) if dim == "axisym" else ((0.02, None), (0.005, 2), (0.005, None))):
             fp, dt = mg_cylinder_verified(dim, tol, P, order)
             nB = np.linalg.norm(fp.B, axis=1)
             emax, emed = err(fp.B)
             rows.append({"code": "magran (verified, probe_field)", "model": dim, "tolerance": tol, "dofs": fp.dofs,
-                         "element_order": order or 2,
+                         "element_order": int(fp.solution.info["order"]), "default_order": order is None,
                          "levels": [list(x) for x in fp.levels], "seconds": dt, "max_error": emax, "median_error": emed,
                          "converged": bool(fp.converged), "max_error_bar": float(np.max(fp.error / nB)),
                          "fraction_covered": float(np.mean(np.abs(nB - nref) <= fp.error)), "load": load()})
-            print("a magran verified", dim, tol, f"P{order or 2}", fp.levels, f"{dt:.2f}s", f"max {emax:.3%}", fp.converged, flush=True)
+            print("a magran verified", dim, tol, f"P{fp.solution.info['order']}", fp.levels, f"{dt:.2f}s", f"max {emax:.3%}", fp.converged, flush=True)
     return {"probes": int(len(P)), "reference": "magpylib 6 closed form (mu_r = 1)", "rows": rows}
 
 

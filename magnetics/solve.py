@@ -53,7 +53,8 @@ class FieldModel:
         ``"auto"``: axisymmetric when exact, else 3D (the reason is reported).
     order : int or None
         Lagrange order 1-4 (triangles and tetrahedra; P3/P4 tetrahedra on the curved P2
-        geometry by default); ``None``: 2.
+        geometry by default); ``None``: 2, except 3D field probes tighter than 2 % (P3: 10x
+        faster there; docs/magnetics_solve.md, "Element orders").
     resolution : float or None
         Mesh density of the FIRST refinement level (1 = default sizes, see
         :func:`meshes.builders.build_mesh`); ``None``: chosen from the tolerance.
@@ -320,7 +321,18 @@ def _cross_section(body, model):
     return max(s[0] * s[1], s[1] * s[2], s[0] * s[2])
 
 
-def _default_order(dim):
+def _default_order(dim, field_tolerance=None):
+    """Element order when ``FieldModel.order`` is None: 2, except for 3D field probes tighter than 2 %.
+
+    Measured on the 6 x 3 mm cylinder magnet, 60 probes vs magpylib (benchmarks/peer_fem.py,
+    load 3.5-5 on 2 cores): at 2 % P2 verifies in 2.5 s (levels 0.5 -> 1.0, true error 0.30 %)
+    against P3's 5.3 s; at 1 % and 0.5 % P2 does not verify within 392k DOFs (65-72 s, the
+    estimate stalls near the rim edges) while P3 verifies from resolution 0.5 -> 1.0 (13k -> 49k
+    DOFs) in 5.1-5.9 s, true error 0.017 %. Forces keep P2: on the free chain P3 at 81k DOFs
+    (0.32 % from the peer reference, 21 s) is no better per second than P2 at 41k (0.33 %, 5.3 s).
+    """
+    if dim == "3d" and field_tolerance is not None and field_tolerance < 0.02:
+        return 3
     return 2
 
 
@@ -854,9 +866,9 @@ def probe_field(bodies, materials, points, *, B_applied=(0.0, 0.0, 0.0), model: 
     if progress is not None and not callable(progress):
         raise ValueError(f"progress = {progress!r}: must be a callable taking one string, or None")
     dim, reason = _resolve_dimension(model, bodies, mats, Ba)
-    order = model.order or _default_order(dim)
     tol = accuracy.field_tolerance_for(dim)
-    res0 = model.resolution or _field_resolution(dim, tol)
+    order = model.order or _default_order(dim, tol)
+    res0 = model.resolution or _field_resolution(dim, tol, order)
     R = model.outer_radius or _probe_radius(bodies, P, model.boundary == "kelvin", dim)
     planes, sym_reason = find_planes(bodies, mats, Ba / MU0, dim, model.symmetry)
     dim_mesh = 3 if dim == "3d" else 2
@@ -967,11 +979,12 @@ def _probe_level(bodies, mats, P, dim, model, order, res, Ba, planes, R, rho, ba
     return sol, B
 
 
-def _field_resolution(dim, tol):
+def _field_resolution(dim, tol, order=2):
     """First level of a probe refinement. 3D: resolution 0.5 -> 1.0 verifies 2 % (true error 0.27 %
-    on the 6 x 3 mm cylinder, benchmarks/peer_fem.py); tighter tolerances start at 1.0."""
+    on the 6 x 3 mm cylinder, benchmarks/peer_fem.py); tighter tolerances start at 1.0 with P2 and
+    at 0.5 with P3 (0.5 -> 1.0 verifies 1 % and 0.5 % there, true error 0.017 %)."""
     if dim == "3d":
-        return 0.5 if tol >= 0.01 else 1.0
+        return 0.5 if tol >= 0.01 or order >= 3 else 1.0
     return 1.5 if tol < 0.01 else 1.0
 
 
