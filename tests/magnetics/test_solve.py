@@ -120,7 +120,7 @@ def test_accuracy_defaults():
 
 
 @pytest.mark.parametrize("kw, word", [
-    ({"dimension": "2d"}, "dimension"), ({"order": 5}, "order"), ({"order": 3, "dimension": "3d"}, "order"),
+    ({"dimension": "2d"}, "dimension"), ({"order": 5}, "order"), ({"order": 0, "dimension": "3d"}, "order"),
     ({"resolution": -1}, "resolution"), ({"boundary": "open"}, "boundary"), ({"depth": 0.01}, "depth"),
     ({"symmetry": ("w",)}, "symmetry"), ({"symmetry": "half"}, "symmetry"), ({"refine": 1.0}, "refine"),
     ({"outer_radius": 0}, "outer_radius")])
