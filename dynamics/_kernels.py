@@ -692,61 +692,84 @@ LAW_LINEAR_TANGENTIAL = 0  # constant K_S, K_T, no slip, springs stay attached w
 LAW_MINDLIN = 1  # K_S ~ a(F_N), K_T ~ F_N, unloading rescale, opening releases; Coulomb if mu < inf
 
 
+# The network integrator packs every contact's parameters into one row of ``P`` (nc, LP_N) and
+# its history into one row of ``H`` (nc, LH_N): one contiguous record per contact, read and
+# written in a single pass (the separate per-quantity arrays of the public interface cost one
+# memory stream each). Linear tangential springs store (k_s, k_t) in the stiffness columns,
+# Mindlin contacts (K_S / sqrt(d), K_T / F_N), each with the coefficient of the inverse
+# (1/k_s, 1/k_t; 1/(K_S / sqrt(d)), 1/(K_T / d^1.5)); 0 where the stiffness is 0. The history
+# keeps the inverse stiffnesses of the last update: the unloading ratio K/K_prev and the stored
+# energy are then products, and the one division per update (1/sqrt(d)) is off the critical path.
+LP_NX, LP_NY, LP_NZ, LP_RI, LP_RJ, LP_A, LP_D0, LP_F0, LP_KC, LP_KTC, LP_IKC, LP_IKTC, LP_TMC, LP_MU = range(14)
+LP_N = 14
+LH_SX, LH_SY, LH_SZ, LH_M, LH_DX, LH_DY, LH_DZ, LH_TH, LH_IK, LH_IKT, LH_OPEN, LH_SLIP = range(12)
+LH_N = 12
+
+
 @njit(cache=True, inline="always", error_model="numpy")
-def law_contact(c, d, tx, ty, tz, th, mode, ksc, ktc, tmc, ks0, kt0, mu, cA,
-                S, M, Dt, Th, Kp, KTp, U, update):
+def law_contact(c, d, tx, ty, tz, th, mode, P, H, update):
     """Advance one contact's tangential/torsional history to the new kinematics; return its forces.
 
     Parameters: ``d`` overlap (m, <= 0 open); (tx, ty, tz) relative tangential displacement of
     the contact points Delta_t (m, total, in the tangent plane); ``th`` relative twist (rad);
-    ``mode`` LAW_*; ``ksc`` = K_S / sqrt(d) (N/m^1.5), ``ktc`` = K_T / F_N (m/rad), ``tmc`` =
-    (3 pi / 16) a / sqrt(d) (m^0.5: torsional slip limit M_max = mu F_N tmc sqrt(d)); ``ks0``,
-    ``kt0`` the constant stiffnesses of LAW_LINEAR_TANGENTIAL; ``mu`` Coulomb coefficient (inf:
-    no slip); ``cA`` Hertz coefficient. State (index c, updated in place when ``update``):
-    ``S`` (nc, 3) tangential spring force (N; force on bead i is +S, on j is -S), ``M`` twist
-    moment (N m), ``Dt``/``Th`` the kinematics of the previous update, ``Kp``/``KTp`` the
-    stiffnesses used then, ``U`` the stored elastic energy |S|^2/(2 K_S) + M^2/(2 K_T).
+    ``mode`` LAW_*. ``P`` (nc, LP_N) parameters of contact c: normal, lever arms, Hertz
+    coefficient A (N/m^1.5), delta0, F0, the stiffness coefficients (LAW_LINEAR_TANGENTIAL: k_s
+    (N/m), k_t (N m/rad); LAW_MINDLIN: K_S / sqrt(d) (N/m^1.5), K_T / F_N (m/rad)) and of their
+    inverses, ``tmc`` = (3 pi / 16) a / sqrt(d) (m^0.5: torsional slip limit M_max = mu F_N tmc
+    sqrt(d)) and the Coulomb coefficient mu (inf: no slip). ``H`` (nc, LH_N) history of contact c, updated in
+    place when ``update``: tangential spring force S (N; force on bead i is +S, on j is -S), twist
+    moment M (N m), the kinematics of the previous update, the inverse stiffnesses 1/K_S, 1/K_T
+    used then (0: none), counts of open and slipping updates.
 
     Scheme (one call per time step): (1) new stiffnesses K = K(d); (2) if K < K_prev
     (unloading) the history force is scaled by K/K_prev (Walton's rescaling, as in Thornton
     et al., Powder Technol. 233 (2013) eq. 18b); (3) elastic predictor S + K dDelta_t; (4) return
     to the Coulomb circle |S| <= mu F_N (and |M| <= mu F_N (3 pi/16) a). Every step (2)-(4) can
-    only lower the stored energy below the work done on the spring, so the law dissipates
-    (returns dD >= 0 up to the trapezoidal rule) and never creates energy.
+    only lower the stored energy below the work done on the spring, so the law dissipates and
+    never creates energy.
 
-    Returns (F_N, Sx, Sy, Sz, M, dD, slipped): total normal force (N, >= 0), the new history,
-    and the energy dissipated in this update (J): work on the springs (trapezoidal in the
-    history, exact for a linear spring) minus the change of stored energy.
+    Returns (F_N, Sx, Sy, Sz, M, dW): total normal force (N, >= 0), the new history, and the work
+    done on the springs in this update (J, trapezoidal in the history, exact for a linear
+    spring). The contact dissipation is the accumulated work minus the change of the stored
+    energy :func:`law_stored_energy` (the per-update differences telescope, so the stored
+    energy is needed only where the balance is checked).
     """
+    # every parameter is loaded before the branches (loading tmc, mu inside the Coulomb branch
+    # made the contact loop 1.8x slower)
+    kc, ktc, tmc, mu, cA = P[c, LP_KC], P[c, LP_KTC], P[c, LP_TMC], P[c, LP_MU], P[c, LP_A]
     if d > 0.0:
         sd = math.sqrt(d)
         FN = cA * d * sd
+        isd = 1.0 / sd
     else:
         sd = 0.0
         FN = 0.0
-    S0x, S0y, S0z, M0 = S[c, 0], S[c, 1], S[c, 2], M[c]
-    dx = tx - Dt[c, 0]
-    dy = ty - Dt[c, 1]
-    dz = tz - Dt[c, 2]
-    dth = th - Th[c]
-    slipped = 0
+        isd = 0.0
+    S0x, S0y, S0z, M0 = H[c, LH_SX], H[c, LH_SY], H[c, LH_SZ], H[c, LH_M]
+    dx = tx - H[c, LH_DX]
+    dy = ty - H[c, LH_DY]
+    dz = tz - H[c, LH_DZ]
+    dth = th - H[c, LH_TH]
+    slipped = False
     if mode == LAW_LINEAR_TANGENTIAL:
-        K = ks0
-        KT = kt0
+        K = kc
+        KT = ktc
+        iK, iKT = P[c, LP_IKC], P[c, LP_IKTC]
         Sx = S0x + K * dx
         Sy = S0y + K * dy
         Sz = S0z + K * dz
         Mn = M0 + KT * dth
     else:
-        K = ksc * sd
+        K = kc * sd
         KT = ktc * FN
-        # (2) unloading: the history follows the shrinking contact (no energy created)
-        fs = 1.0
-        if K < Kp[c]:
-            fs = K / Kp[c]
-        ft = 1.0
-        if KT < KTp[c]:
-            ft = KT / KTp[c]
+        iK = P[c, LP_IKC] * isd
+        iKT = P[c, LP_IKTC] * (isd * isd * isd)
+        # (2) unloading: the history follows the shrinking contact (no energy created); written
+        # as selects, the branch is unpredictable in an oscillating contact
+        fs = K * H[c, LH_IK]
+        fs = fs if fs < 1.0 else 1.0
+        ft = KT * H[c, LH_IKT]
+        ft = ft if ft < 1.0 else 1.0
         Sx = S0x * fs + K * dx
         Sy = S0y * fs + K * dy
         Sz = S0z * fs + K * dz
@@ -759,88 +782,106 @@ def law_contact(c, d, tx, ty, tz, th, mode, ksc, ktc, tmc, ks0, kt0, mu, cA,
                 Sx *= r
                 Sy *= r
                 Sz *= r
-                slipped = 1
+                slipped = True
             mlim = lim * tmc * sd
             if Mn > mlim:
                 Mn = mlim
-                slipped = 1
+                slipped = True
             elif Mn < -mlim:
                 Mn = -mlim
-                slipped = 1
-    Un = 0.0
-    if K > 0.0:
-        Un += 0.5 * (Sx * Sx + Sy * Sy + Sz * Sz) / K
-    if KT > 0.0:
-        Un += 0.5 * Mn * Mn / KT
+                slipped = True
     work = 0.5 * ((S0x + Sx) * dx + (S0y + Sy) * dy + (S0z + Sz) * dz + (M0 + Mn) * dth)
-    dD = work - (Un - U[c])
     if update:
-        S[c, 0], S[c, 1], S[c, 2], M[c] = Sx, Sy, Sz, Mn
-        Dt[c, 0], Dt[c, 1], Dt[c, 2], Th[c] = tx, ty, tz, th
-        Kp[c], KTp[c], U[c] = K, KT, Un
-    return FN, Sx, Sy, Sz, Mn, dD, slipped
+        H[c, LH_SX], H[c, LH_SY], H[c, LH_SZ], H[c, LH_M] = Sx, Sy, Sz, Mn
+        H[c, LH_DX], H[c, LH_DY], H[c, LH_DZ], H[c, LH_TH] = tx, ty, tz, th
+        H[c, LH_IK], H[c, LH_IKT] = iK, iKT
+        H[c, LH_OPEN] += 0.0 if d > 0.0 else 1.0
+        H[c, LH_SLIP] += 1.0 if slipped else 0.0
+    return FN, Sx, Sy, Sz, Mn, work
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _gather6(q, slot, b, out):
-    """Bead b's (u, phi) from the reduced vector (0 for components not modelled)."""
-    for k in range(6):
-        s = slot[6 * b + k]
-        out[k] = q[s] if s >= 0 else 0.0
+def law_stored_energy(H, c):
+    """Elastic energy stored in contact c's springs, |S|^2 / (2 K_S) + M^2 / (2 K_T) (J)."""
+    s2 = H[c, LH_SX] * H[c, LH_SX] + H[c, LH_SY] * H[c, LH_SY] + H[c, LH_SZ] * H[c, LH_SZ]
+    return 0.5 * (s2 * H[c, LH_IK] + H[c, LH_M] * H[c, LH_M] * H[c, LH_IKT])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _get(q, slot, k):
+def _inverse(x):
+    return 1.0 / x if x != 0.0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def law_pack(mode, nrm, Ri, Rj, cA, cd0, cF0, ksc, ktc, tmc, ks0, kt0, mu, S, M, Dt, Th, Kp, KTp, n_open, n_slip):
+    """(P, H) records of the per-quantity arrays (see :func:`law_contact`; ``ktc`` = K_T / F_N)."""
+    nc = Ri.shape[0]
+    P = np.empty((nc, LP_N))
+    H = np.empty((nc, LH_N))
+    for c in range(nc):
+        P[c, LP_NX], P[c, LP_NY], P[c, LP_NZ] = nrm[c, 0], nrm[c, 1], nrm[c, 2]
+        P[c, LP_RI], P[c, LP_RJ], P[c, LP_A], P[c, LP_D0], P[c, LP_F0] = Ri[c], Rj[c], cA[c], cd0[c], cF0[c]
+        if mode == LAW_LINEAR_TANGENTIAL:
+            P[c, LP_KC], P[c, LP_KTC] = ks0[c], kt0[c]
+            P[c, LP_IKC], P[c, LP_IKTC] = _inverse(ks0[c]), _inverse(kt0[c])
+        else:
+            P[c, LP_KC], P[c, LP_KTC] = ksc[c], ktc[c]
+            P[c, LP_IKC], P[c, LP_IKTC] = _inverse(ksc[c]), _inverse(ktc[c] * cA[c])
+        P[c, LP_TMC], P[c, LP_MU] = tmc[c], mu[c]
+        H[c, LH_SX], H[c, LH_SY], H[c, LH_SZ], H[c, LH_M] = S[c, 0], S[c, 1], S[c, 2], M[c]
+        H[c, LH_DX], H[c, LH_DY], H[c, LH_DZ], H[c, LH_TH] = Dt[c, 0], Dt[c, 1], Dt[c, 2], Th[c]
+        H[c, LH_IK], H[c, LH_IKT], H[c, LH_OPEN], H[c, LH_SLIP] = _inverse(Kp[c]), _inverse(KTp[c]), n_open[c], n_slip[c]
+    return P, H
+
+
+@njit(cache=True, error_model="numpy")
+def law_unpack(H, S, M, Dt, Th, Kp, KTp, U, n_open, n_slip):
+    """Write the history records ``H`` back to the per-quantity arrays (U: stored energy, J)."""
+    for c in range(H.shape[0]):
+        S[c, 0], S[c, 1], S[c, 2], M[c] = H[c, LH_SX], H[c, LH_SY], H[c, LH_SZ], H[c, LH_M]
+        Dt[c, 0], Dt[c, 1], Dt[c, 2], Th[c] = H[c, LH_DX], H[c, LH_DY], H[c, LH_DZ], H[c, LH_TH]
+        Kp[c], KTp[c], U[c] = _inverse(H[c, LH_IK]), _inverse(H[c, LH_IKT]), law_stored_energy(H, c)
+        n_open[c], n_slip[c] = int(H[c, LH_OPEN]), int(H[c, LH_SLIP])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _qget(q, slot, full, k):
+    """Component k = 6 bead + axis of the reduced vector q (0 if not modelled; ``full``: q has
+    all 6 DOFs of every bead in that order, no indirection)."""
+    if full:
+        return q[k]
     s = slot[k]
     return q[s] if s >= 0 else 0.0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _add(out, slot, k, f):
-    s = slot[k]
-    if s >= 0:
-        out[s] += f
+def _qadd(out, slot, full, k, f):
+    if full:
+        out[k] += f
+    else:
+        s = slot[k]
+        if s >= 0:
+            out[s] += f
 
 
-@njit(cache=True, error_model="numpy")
-def law_forces(q, u_act, out, minv, K_ptr, K_idx, K_val, b_idx, b_val, slot, ci, cj, nrm, Ri, Rj,
-               cA, cd0, cF0, ksc, ktc, tmc, ks0, kt0, mu, mode, S, M, Dt, Th, Kp, KTp, U, n_open, n_slip,
-               update, scale=True):
-    """out = m^-1 (force) of the linear springs, the actuator and every law contact (the force
-    itself when not ``scale``: :func:`law_verlet` fuses the scaling into its closing kick).
-
-    Kinematics of contact c (small displacements, the lattice model): Delta = (u_j + phi_j x r_j)
-    - (u_i + phi_i x r_i) with r_i = R_i n, r_j = -R_j n; overlap delta0 + n . (u_i - u_j); Delta_t
-    = Delta - n (n . Delta); twist n . (phi_j - phi_i). Returns the energy dissipated by the
-    contact laws in this update (J; 0 when not ``update``).
-    """
-    n = q.shape[0]
-    out[:] = 0.0
-    for r in range(n):
-        k0, k1 = K_ptr[r], K_ptr[r + 1]
-        if k1 > k0:  # K holds only the few springs no law carries (the actuator, linear contacts)
-            s = 0.0
-            for k in range(k0, k1):
-                s -= K_val[k] * q[K_idx[k]]
-            out[r] = s
-    for k in range(b_idx.shape[0]):
-        out[b_idx[k]] += b_val[k] * u_act
-    dD = 0.0
-    nc = ci.shape[0]
-    for c in range(nc):
+@njit(cache=True, inline="always", error_model="numpy")
+def _law_contacts(q, out, slot, full, ci, cj, P, H, mode, update):
+    """Add every law contact's forces and torques to ``out``; return the work on their springs."""
+    dW = 0.0
+    for c in range(ci.shape[0]):
         i6 = 6 * ci[c]
         j = cj[c]
-        ui0, ui1, ui2 = _get(q, slot, i6), _get(q, slot, i6 + 1), _get(q, slot, i6 + 2)
-        pi0, pi1, pi2 = _get(q, slot, i6 + 3), _get(q, slot, i6 + 4), _get(q, slot, i6 + 5)
+        ui0, ui1, ui2 = _qget(q, slot, full, i6), _qget(q, slot, full, i6 + 1), _qget(q, slot, full, i6 + 2)
+        pi0, pi1, pi2 = _qget(q, slot, full, i6 + 3), _qget(q, slot, full, i6 + 4), _qget(q, slot, full, i6 + 5)
         if j >= 0:
             j6 = 6 * j
-            uj0, uj1, uj2 = _get(q, slot, j6), _get(q, slot, j6 + 1), _get(q, slot, j6 + 2)
-            pj0, pj1, pj2 = _get(q, slot, j6 + 3), _get(q, slot, j6 + 4), _get(q, slot, j6 + 5)
+            uj0, uj1, uj2 = _qget(q, slot, full, j6), _qget(q, slot, full, j6 + 1), _qget(q, slot, full, j6 + 2)
+            pj0, pj1, pj2 = _qget(q, slot, full, j6 + 3), _qget(q, slot, full, j6 + 4), _qget(q, slot, full, j6 + 5)
         else:
             j6 = -1
             uj0 = uj1 = uj2 = pj0 = pj1 = pj2 = 0.0
-        nx, ny, nz = nrm[c, 0], nrm[c, 1], nrm[c, 2]
-        ri, rj = Ri[c], Rj[c]
+        nx, ny, nz = P[c, LP_NX], P[c, LP_NY], P[c, LP_NZ]
+        ri, rj = P[c, LP_RI], P[c, LP_RJ]
         # material point displacements: u + phi x r, with r_i = ri n and r_j = -rj n
         Dx = (uj0 - rj * (pj1 * nz - pj2 * ny)) - (ui0 + ri * (pi1 * nz - pi2 * ny))
         Dy = (uj1 - rj * (pj2 * nx - pj0 * nz)) - (ui1 + ri * (pi2 * nx - pi0 * nz))
@@ -848,57 +889,124 @@ def law_forces(q, u_act, out, minv, K_ptr, K_idx, K_val, b_idx, b_val, slot, ci,
         dn = Dx * nx + Dy * ny + Dz * nz  # = -xi (rotations do not move the normal gap)
         tx, ty, tz = Dx - dn * nx, Dy - dn * ny, Dz - dn * nz
         th = (pj0 - pi0) * nx + (pj1 - pi1) * ny + (pj2 - pi2) * nz
-        d = cd0[c] - dn
-        FN, Sx, Sy, Sz, Mn, dd, sl = law_contact(c, d, tx, ty, tz, th, mode, ksc[c], ktc[c], tmc[c], ks0[c],
-                                                 kt0[c], mu[c], cA[c], S, M, Dt, Th, Kp, KTp, U, update)
-        if update:
-            dD += dd
-            if d <= 0.0:
-                n_open[c] += 1
-            if sl:
-                n_slip[c] += 1
-        f = FN - cF0[c]  # the static load is the magnets' (external, constant) part
+        FN, Sx, Sy, Sz, Mn, w = law_contact(c, P[c, LP_D0] - dn, tx, ty, tz, th, mode, P, H, update)
+        dW += w
+        f = FN - P[c, LP_F0]  # the static load is the magnets' (external, constant) part
         # bead i: -f n + S, torque ri n x S + M n;  bead j: +f n - S, torque rj n x S - M n
         Fx, Fy, Fz = -f * nx + Sx, -f * ny + Sy, -f * nz + Sz
         cx = ny * Sz - nz * Sy
         cy = nz * Sx - nx * Sz
         cz = nx * Sy - ny * Sx
-        _add(out, slot, i6, Fx)
-        _add(out, slot, i6 + 1, Fy)
-        _add(out, slot, i6 + 2, Fz)
-        _add(out, slot, i6 + 3, ri * cx + Mn * nx)
-        _add(out, slot, i6 + 4, ri * cy + Mn * ny)
-        _add(out, slot, i6 + 5, ri * cz + Mn * nz)
+        _qadd(out, slot, full, i6, Fx)
+        _qadd(out, slot, full, i6 + 1, Fy)
+        _qadd(out, slot, full, i6 + 2, Fz)
+        _qadd(out, slot, full, i6 + 3, ri * cx + Mn * nx)
+        _qadd(out, slot, full, i6 + 4, ri * cy + Mn * ny)
+        _qadd(out, slot, full, i6 + 5, ri * cz + Mn * nz)
         if j6 >= 0:
-            _add(out, slot, j6, -Fx)
-            _add(out, slot, j6 + 1, -Fy)
-            _add(out, slot, j6 + 2, -Fz)
-            _add(out, slot, j6 + 3, rj * cx - Mn * nx)
-            _add(out, slot, j6 + 4, rj * cy - Mn * ny)
-            _add(out, slot, j6 + 5, rj * cz - Mn * nz)
-    if scale:
-        for r in range(n):
-            out[r] *= minv[r]
-    return dD
+            _qadd(out, slot, full, j6, -Fx)
+            _qadd(out, slot, full, j6 + 1, -Fy)
+            _qadd(out, slot, full, j6 + 2, -Fz)
+            _qadd(out, slot, full, j6 + 3, rj * cx - Mn * nx)
+            _qadd(out, slot, full, j6 + 4, rj * cy - Mn * ny)
+            _qadd(out, slot, full, j6 + 5, rj * cz - Mn * nz)
+    return dW
 
 
 @njit(cache=True, error_model="numpy")
-def law_energy(q, v, minv, K_ptr, K_idx, K_val, slot, ci, cj, nrm, cA, cd0, cF0, U):
-    """Mechanical energy (J): kinetic + linear springs + Hertz potentials of the law contacts
-    (V(0) = 0, V' = F_N - F0) + the elastic energy stored in their tangential/torsional springs."""
+def law_forces(q, u_act, out, K_rows, K_ptr, K_idx, K_val, b_idx, b_val, slot, full, ci, cj, P, H, mode, update):
+    """out = force (not scaled by m^-1) of the linear springs, the actuator and every law contact.
+
+    ``K_rows`` the rows of K (CSR) that hold a spring (K carries only the few springs no law
+    carries: the actuator, linear contacts); ``full``: q holds all 6 DOFs of every bead
+    (``slot`` is the identity), which skips the slot indirection. ``P``, ``H`` the contact
+    records (:func:`law_pack`).
+
+    Kinematics of contact c (small displacements, the lattice model): Delta = (u_j + phi_j x r_j)
+    - (u_i + phi_i x r_i) with r_i = R_i n, r_j = -R_j n; overlap delta0 + n . (u_i - u_j); Delta_t
+    = Delta - n (n . Delta); twist n . (phi_j - phi_i). Returns the work done on the contact
+    springs in this update (J).
+    """
+    out[:] = 0.0
+    for m in range(K_rows.shape[0]):
+        r = K_rows[m]
+        s = 0.0
+        for k in range(K_ptr[r], K_ptr[r + 1]):
+            s -= K_val[k] * q[K_idx[k]]
+        out[r] = s
+    for k in range(b_idx.shape[0]):
+        out[b_idx[k]] += b_val[k] * u_act
+    # two copies of the loop, so that the compiler drops the slot test in the full one
+    if full:
+        return _law_contacts(q, out, slot, True, ci, cj, P, H, mode, update)
+    return _law_contacts(q, out, slot, False, ci, cj, P, H, mode, update)
+
+
+@njit(cache=True, error_model="numpy")
+def law_energy(q, v, minv, K_ptr, K_idx, K_val, slot, full, ci, cj, P, H):
+    """(mechanical energy, stored spring energy) (J): kinetic + linear springs + Hertz potentials
+    of the law contacts (V(0) = 0, V' = F_N - F0) + the elastic energy stored in their
+    tangential/torsional springs; the second value is the last part alone."""
     e = _kinetic_and_linear_energy(q, v, minv, K_ptr, K_idx, K_val)
-    gi = np.empty(6)
-    gj = np.zeros(6)
+    us = 0.0
     for c in range(ci.shape[0]):
-        _gather6(q, slot, ci[c], gi)
-        if cj[c] >= 0:
-            _gather6(q, slot, cj[c], gj)
-        else:
-            for k in range(6):
-                gj[k] = 0.0
-        xi = (gi[0] - gj[0]) * nrm[c, 0] + (gi[1] - gj[1]) * nrm[c, 1] + (gi[2] - gj[2]) * nrm[c, 2]
-        e += _contact_energy(NL_HERTZ, xi, cA[c], cd0[c], cF0[c], 0.0, 0.0, 0.0) + U[c]
-    return e
+        i6 = 6 * ci[c]
+        j = cj[c]
+        xi = 0.0
+        for k in range(3):
+            uj = _qget(q, slot, full, 6 * j + k) if j >= 0 else 0.0
+            xi += (_qget(q, slot, full, i6 + k) - uj) * P[c, LP_NX + k]
+        U = law_stored_energy(H, c)
+        us += U
+        e += _contact_energy(NL_HERTZ, xi, P[c, LP_A], P[c, LP_D0], P[c, LP_F0], 0.0, 0.0, 0.0) + U
+    return e, us
+
+
+@njit(cache=True, error_model="numpy")
+def _is_identity(slot, n):
+    if slot.shape[0] != n:
+        return False
+    for k in range(n):
+        if slot[k] != k:
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _nonempty_rows(K_ptr):
+    """Indices of the CSR rows that hold an entry."""
+    m = 0
+    for r in range(K_ptr.shape[0] - 1):
+        if K_ptr[r + 1] > K_ptr[r]:
+            m += 1
+    rows = np.empty(m, dtype=np.int64)
+    m = 0
+    for r in range(K_ptr.shape[0] - 1):
+        if K_ptr[r + 1] > K_ptr[r]:
+            rows[m] = r
+            m += 1
+    return rows
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _closing_kick(v, a, minv, inv_den, gm, hh):
+    """Closing damped half-kick in place (a <- m^-1 a); returns the dissipated power sum m gamma v^2."""
+    pd = 0.0
+    for r in range(v.shape[0]):
+        ar = a[r] * minv[r]
+        a[r] = ar
+        vr = (v[r] + hh * ar) * inv_den[r]
+        v[r] = vr
+        pd += gm[r] * vr * vr
+    return pd
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _opening_kick_drift(q, v, a, gamma, hh, dt):
+    for r in range(v.shape[0]):
+        vr = v[r] + hh * (a[r] - gamma[r] * v[r])
+        v[r] = vr
+        q[r] += dt * vr
 
 
 @njit(cache=True, error_model="numpy")
@@ -912,18 +1020,27 @@ def law_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_r
     The history is advanced once per step, at the force evaluation after the drift, with the
     displacement increment q_(n+1) - q_n = dt v_(n+1/2) (the increment DEM codes use). The state
     arrays (S, M, Dt, Th, Kp, KTp, U) must hold the initial history (see
-    :func:`dynamics.contact_laws.initial_history`). ``e_rec`` has 5 columns: E, W, D (damping +
-    contact laws), u_act, and the contact-law part of D. Returns (status, steps done).
+    :func:`dynamics.contact_laws.initial_history`); they hold the final one on return. ``e_rec``
+    has 5 columns: E, W, D (damping + contact laws), u_act, and the contact-law part of D.
+    Returns (status, steps done).
+
+    The contact dissipation is accumulated as the work on the springs minus the change of their
+    stored energy, which is evaluated only at the energy checks (the differences telescope).
     """
     n = q.shape[0]
+    full = _is_identity(slot, n)
+    K_rows = _nonempty_rows(K_ptr)
+    P, H = law_pack(mode, nrm, Ri, Rj, cA, cd0, cF0, ksc, ktc, tmc, ks0, kt0, mu, S, M, Dt, Th, Kp, KTp,
+                    n_open, n_slip)
     a = np.empty(n)
     u = drive_value(dcode, dpar, dtt, dtu, t0)
-    law_forces(q, u, a, minv, K_ptr, K_idx, K_val, b_idx, b_val, slot, ci, cj, nrm, Ri, Rj, cA, cd0, cF0, ksc, ktc, tmc,
-               ks0, kt0, mu, mode, S, M, Dt, Th, Kp, KTp, U, n_open, n_slip, False)
-    e0 = law_energy(q, v, minv, K_ptr, K_idx, K_val, slot, ci, cj, nrm, cA, cd0, cF0, U)
+    law_forces(q, u, a, K_rows, K_ptr, K_idx, K_val, b_idx, b_val, slot, full, ci, cj, P, H, mode, False)
+    for r in range(n):
+        a[r] *= minv[r]
+    e0, us0 = law_energy(q, v, minv, K_ptr, K_idx, K_val, slot, full, ci, cj, P, H)
     W = 0.0
-    D = 0.0
-    Dc = 0.0
+    Dd = 0.0  # damping
+    Wc = 0.0  # work on the contact springs; contact dissipation = Wc - (stored energy - us0)
     pin, pd = _powers(v, u, minv, gamma, b_idx, b_val)
     for k in range(rec_idx.shape[0]):
         q_rec[0, k] = q[rec_idx[k]]
@@ -933,44 +1050,40 @@ def law_verlet(q, v, t0, dt, nsteps, rec_every, check_every, rec_idx, q_rec, v_r
     hh = 0.5 * dt
     inv_den = 1.0 / (1.0 + hh * gamma)
     gm = gamma / minv
+    status, done = OK, nsteps
+    if nsteps > 0:
+        _opening_kick_drift(q, v, a, gamma, hh, dt)
     for step in range(1, nsteps + 1):
-        for r in range(n):
-            vr = v[r] + hh * (a[r] - gamma[r] * v[r])
-            v[r] = vr
-            q[r] += dt * vr
         t = t0 + step * dt
         u = drive_value(dcode, dpar, dtt, dtu, t)
-        dd = law_forces(q, u, a, minv, K_ptr, K_idx, K_val, b_idx, b_val, slot, ci, cj, nrm, Ri, Rj, cA, cd0, cF0, ksc,
-                        ktc, tmc, ks0, kt0, mu, mode, S, M, Dt, Th, Kp, KTp, U, n_open, n_slip, True, False)
-        # closing half-kick fused with the mass scaling and the dissipated power
-        pd1 = 0.0
-        for r in range(n):
-            ar = a[r] * minv[r]
-            a[r] = ar
-            vr = (v[r] + hh * ar) * inv_den[r]
-            v[r] = vr
-            pd1 += gm[r] * vr * vr
+        Wc += law_forces(q, u, a, K_rows, K_ptr, K_idx, K_val, b_idx, b_val, slot, full, ci, cj, P, H, mode, True)
+        pd1 = _closing_kick(v, a, minv, inv_den, gm, hh)
         pin1 = 0.0
         for k in range(b_idx.shape[0]):
             pin1 += b_val[k] * v[b_idx[k]]
         pin1 *= u
         W += hh * (pin + pin1)
-        D += hh * (pd + pd1) + dd
-        Dc += dd
+        Dd += hh * (pd + pd1)
         pin, pd = pin1, pd1
         rec = step % rec_every == 0
         if rec or step % check_every == 0 or step == nsteps:
-            e = law_energy(q, v, minv, K_ptr, K_idx, K_val, slot, ci, cj, nrm, cA, cd0, cF0, U)
-            status = _check(e, W, D, e0, scale, energy_tol)
+            e, us = law_energy(q, v, minv, K_ptr, K_idx, K_val, slot, full, ci, cj, P, H)
+            Dc = Wc - (us - us0)
+            D = Dd + Dc
+            st = _check(e, W, D, e0, scale, energy_tol)
             if rec:
                 row = step // rec_every
                 for k in range(rec_idx.shape[0]):
                     q_rec[row, k] = q[rec_idx[k]]
                     v_rec[row, k] = v[rec_idx[k]]
                 e_rec[row, 0], e_rec[row, 1], e_rec[row, 2], e_rec[row, 3], e_rec[row, 4] = e, W, D, u, Dc
-            if status != OK:
-                return status, step
-    return OK, nsteps
+            if st != OK:
+                status, done = st, step
+                break
+        if step < nsteps:
+            _opening_kick_drift(q, v, a, gamma, hh, dt)
+    law_unpack(H, S, M, Dt, Th, Kp, KTp, U, n_open, n_slip)
+    return status, done
 
 
 @njit(cache=True, error_model="numpy")
@@ -979,22 +1092,22 @@ def law_drive_contact(d, t, th, mode, ksc, ktc, tmc, ks0, kt0, mu, cA, out):
     t[k, :] (m) and twist th[k] (rad) at instants k = 0..n-1 (history starts elastic from zero at
     k = 0). Writes out[k] = (F_N, Sx, Sy, Sz, M, cumulative dissipation, slipped) and returns
     nothing; the same :func:`law_contact` as the time integrator."""
-    S = np.zeros((1, 3))
-    M = np.zeros(1)
-    Dt = np.zeros((1, 3))
-    Th = np.zeros(1)
-    Kp = np.zeros(1)
-    KTp = np.zeros(1)
-    U = np.zeros(1)
-    Dt[0, 0], Dt[0, 1], Dt[0, 2], Th[0] = t[0, 0], t[0, 1], t[0, 2], th[0]
-    if d[0] > 0.0:
-        Kp[0] = ksc * math.sqrt(d[0])
-        KTp[0] = ktc * cA * d[0] * math.sqrt(d[0])
+    P = np.zeros((1, LP_N))
+    H = np.zeros((1, LH_N))
+    P[0, LP_A], P[0, LP_TMC], P[0, LP_MU] = cA, tmc, mu
+    H[0, LH_DX], H[0, LH_DY], H[0, LH_DZ], H[0, LH_TH] = t[0, 0], t[0, 1], t[0, 2], th[0]
     if mode == LAW_LINEAR_TANGENTIAL:
-        Kp[0], KTp[0] = ks0, kt0
-    acc = 0.0
+        P[0, LP_KC], P[0, LP_KTC], P[0, LP_IKC], P[0, LP_IKTC] = ks0, kt0, _inverse(ks0), _inverse(kt0)
+        H[0, LH_IK], H[0, LH_IKT] = _inverse(ks0), _inverse(kt0)
+    else:
+        P[0, LP_KC], P[0, LP_KTC], P[0, LP_IKC], P[0, LP_IKTC] = ksc, ktc, _inverse(ksc), _inverse(ktc * cA)
+        if d[0] > 0.0:
+            H[0, LH_IK] = _inverse(ksc * math.sqrt(d[0]))
+            H[0, LH_IKT] = _inverse(ktc * cA * d[0] * math.sqrt(d[0]))
+    work = 0.0
     for k in range(d.shape[0]):
-        FN, Sx, Sy, Sz, Mn, dd, sl = law_contact(0, d[k], t[k, 0], t[k, 1], t[k, 2], th[k], mode, ksc, ktc, tmc,
-                                                 ks0, kt0, mu, cA, S, M, Dt, Th, Kp, KTp, U, True)
-        acc += dd
-        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4], out[k, 5], out[k, 6] = FN, Sx, Sy, Sz, Mn, acc, sl
+        n_slip = H[0, LH_SLIP]
+        FN, Sx, Sy, Sz, Mn, w = law_contact(0, d[k], t[k, 0], t[k, 1], t[k, 2], th[k], mode, P, H, True)
+        work += w
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = FN, Sx, Sy, Sz, Mn
+        out[k, 5], out[k, 6] = work - law_stored_energy(H, 0), H[0, LH_SLIP] - n_slip

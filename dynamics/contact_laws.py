@@ -113,7 +113,7 @@ def resolve_friction(net, contact_law: str, friction, needs: np.ndarray) -> np.n
 
 
 def law_arrays(ca, mu: np.ndarray, contact_law: str) -> dict:
-    """Arrays of :func:`dynamics._kernels.law_forces` for the law contacts ``ca`` (ContactArrays).
+    """Arrays of :func:`dynamics._kernels.law_verlet` for the law contacts ``ca`` (ContactArrays).
 
     ``mu`` (nc,) Coulomb coefficients (inf: no slip). Every contact must carry a Hertz
     coefficient and a static load > 0.
@@ -151,8 +151,12 @@ def initial_history(law: dict, state: dict, q, minv, K, b_idx, b_val, slot) -> N
     """Load the history of the initial displacement ``q`` as an elastic (stick) state, clipped
     to the Coulomb limit (in place): one update from zero history."""
     out = np.empty(q.size)
-    _k.law_forces(q, 0.0, out, minv, K.indptr.astype(np.int64), K.indices.astype(np.int64), K.data, b_idx, b_val,
-                  slot, *(law[k] for k in LAW_KEYS), *(state[k] for k in STATE_KEYS), True)
+    K_ptr = K.indptr.astype(np.int64)
+    P, H = _k.law_pack(law["mode"], *(law[k] for k in LAW_KEYS[2:-1]),
+                       *(state[k] for k in ("S", "M", "Dt", "Th", "Kp", "KTp", "n_open", "n_slip")))
+    _k.law_forces(q, 0.0, out, _k._nonempty_rows(K_ptr), K_ptr, K.indices.astype(np.int64), K.data, b_idx, b_val,
+                  slot, bool(_k._is_identity(slot, q.size)), law["ci"], law["cj"], P, H, law["mode"], True)
+    _k.law_unpack(H, *(state[k] for k in STATE_KEYS))
     state["n_open"][:] = 0
     state["n_slip"][:] = 0
 
