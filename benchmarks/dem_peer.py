@@ -280,7 +280,7 @@ def throughput(sizes, steps_for, mu=0.3):
         kw = dict(duration=steps * dt, dt=dt, model="nonlinear", contact_law="mindlin-coulomb", damping_tau=TAU,
                   driver=DRIVER, record_every=rec, record_beads=[n - 1])
         best_full = best_auto = best_lin = 0.0
-        for _ in range(3):
+        for _ in range(5):  # best of 5: the machine is shared, a run at N = 1e4 lasts a quarter second
             full = td.simulate(net, drive, dofs="full", **kw)
             best_full = max(best_full, full.summary["n_dofs"] * steps / full.summary[TIMER])
             auto = td.simulate(net, drive, **kw)
@@ -289,7 +289,7 @@ def throughput(sizes, steps_for, mu=0.3):
             lin = td.simulate(net, drive, dofs="full", **dict(kw, contact_law="linear-tangential"))
             best_lin = max(best_lin, lin.summary["n_dofs"] * steps / lin.summary[TIMER])
         lm_best = math.inf
-        for _ in range(2):
+        for _ in range(3):
             lm = run_lammps(net, drive, dt=dt, steps=steps, mu=mu, record_every=rec, record_bead=n - 1,
                             driver_normal=np.array([-1.0, 0.0, 0.0]))
             lm_best = min(lm_best, lm["loop_cpu_seconds"])
@@ -301,10 +301,15 @@ def throughput(sizes, steps_for, mu=0.3):
                "magran_auto_dofs": auto.summary["dofs"],
                "magran_auto_bead_steps_per_s": best_auto / (auto.summary["n_dofs"] / n),
                "ratio_full_vs_lammps": best_full / lm_rate,
+               # CPU time per contact update and step, everything included (integration, drive,
+               # energy checks): a chain of n beads has n - 1 contacts in both codes
+               "magran_full_ns_per_contact_step": 1e9 * 6 * n / best_full / (n - 1),
+               "lammps_ns_per_contact_step": 1e9 * lm_best / (steps * (n - 1)),
                "ratio_auto_vs_lammps_bead_steps": (best_auto / (auto.summary["n_dofs"] / n)) / (n * steps / lm_best)}
         out.append(row)
-        print(f"  N = {n}: LAMMPS {lm_rate:.3g} DOF-steps/s, magran 6-DOF law kernel {best_full:.3g} "
-              f"({row['ratio_full_vs_lammps']:.1f}x), magran auto ({auto.summary['kernel']}) "
+        print(f"  N = {n}: LAMMPS {lm_rate:.3g} DOF-steps/s ({row['lammps_ns_per_contact_step']:.0f} ns per contact "
+              f"update), magran 6-DOF law kernel {best_full:.3g} ({row['magran_full_ns_per_contact_step']:.0f} ns; "
+              f"{row['ratio_full_vs_lammps']:.1f}x), magran auto ({auto.summary['kernel']}) "
               f"{row['ratio_auto_vs_lammps_bead_steps']:.1f}x in bead-steps", flush=True)
     return out
 
@@ -357,12 +362,15 @@ def plot(result, path):
     ax.set_ylim(5e6, 1e9)
     for r in tp:
         ax.annotate(f"{r['ratio_full_vs_lammps']:.1f}x", (r["n_beads"], r["magran_full_dof_steps_per_s"]),
-                    textcoords="offset points", xytext=(4, 6), fontsize=8, color="C0")
+                    textcoords="offset points", xytext=(6, -12), fontsize=8, color="C0")
         ax.annotate(f"{r['ratio_auto_vs_lammps_bead_steps']:.0f}x in bead-steps", (r["n_beads"], r["magran_auto_dof_steps_per_s"]),
                     textcoords="offset points", xytext=(-30, 7), fontsize=8, color="C2")
     ax.set_xlabel("chain length (beads)")
     ax.set_ylabel("DOF-steps per CPU second (one core)")
-    ax.set_title("throughput, same chain and drive, same run", fontsize=9)
+    last = tp[-1]
+    ns = (f"\nCPU ns per contact update at N = {last['n_beads']}: magran {last['magran_full_ns_per_contact_step']:.0f}, "
+          f"LAMMPS {last['lammps_ns_per_contact_step']:.0f}" if "lammps_ns_per_contact_step" in last else "")
+    ax.set_title("throughput, same chain and drive, same run" + ns, fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
     fig.suptitle(f"magran vs LAMMPS ({result['lammps_version']}), Hertz + Mindlin (rescaled, incremental) + Coulomb, "
@@ -425,7 +433,9 @@ def main():
         "; ".join(f"{k}: relative L2 difference of the end bead's velocity {v:.2e}" for k, v in t["relative_L2"].items())
         + f" (target 1e-2); magran's 6-DOF Mindlin-Coulomb kernel {t['magran_full_dof_steps_per_s_N>=1000_min']:.3g} "
           f"DOF-steps/s at N >= 1000 (target 3e7), at least {t['ratio_vs_lammps_same_chain_min']:.1f}x LAMMPS's "
-          f"DOF-steps/s on the same chains at the same 6 DOF per bead (target 10x: not met at equal DOF count), "
+          f"DOF-steps/s on the same chains at the same 6 DOF per bead (target 10x: not met at equal DOF count; "
+          f"CPU ns per contact update at the largest chain: magran {big[-1]['magran_full_ns_per_contact_step']:.0f}, "
+          f"LAMMPS {big[-1]['lammps_ns_per_contact_step']:.0f}), "
           f"at least {t['ratio_auto_dofs_vs_lammps_bead_steps_min']:.0f}x LAMMPS in bead-steps when magran models "
           f"only the DOFs the axial drive moves; CPU times of the integration loops, load average "
           + ", ".join(f"{x:.2f}" for x in result["load_average_at_start"]) + " at start.")
