@@ -479,6 +479,30 @@ def _predict_next(levels, refine, dim_mesh):
     return n, t
 
 
+def _levels_text(levels, unit) -> str:
+    """'last two levels give a -> b unit' (or 'the only level gives a unit') for error messages."""
+    vals = [v for _, v in levels[-2:]]
+    if len(vals) < 2:
+        return f"the only level gives {vals[0]:.6g} {unit}" if vals else "no level was solved"
+    return f"last two levels give {vals[0]:.6g} -> {vals[1]:.6g} {unit}"
+
+
+def _over_budget(levels, n_next, t_next, elapsed, accuracy) -> str:
+    """Why the next level may not be run ('' when it may): ``max_dofs`` and ``max_seconds`` are
+    the user's limits and hold for every level, the second one too (a single level is never
+    verified, so the error then says how to get a verifiable first level)."""
+    last = levels[-1]
+    note = ""
+    if n_next > accuracy.dof_budget:
+        note = f"max_dofs = {accuracy.dof_budget} (next level would need ~{n_next:.3g} DOFs)"
+    elif accuracy.max_seconds is not None and elapsed + t_next > accuracy.max_seconds:
+        note = f"max_seconds = {accuracy.max_seconds:g} s ({elapsed:.1f} s used, next level ~{t_next:.1f} s)"
+    if note and len(levels) == 1:
+        note += (f"; a single level ({last['dofs']} DOFs at resolution {last['resolution']:.3g}) cannot be verified: "
+                 "lower model.resolution or raise the budget")
+    return note
+
+
 def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), model: FieldModel = FieldModel(),
                  accuracy: Accuracy = Accuracy(), method: str = "volume", support_normal=(0.0, 1.0, 0.0),
                  bead_masses=None, forces_of="beads", supports: bool = True,
@@ -642,17 +666,9 @@ def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), m
             if len(levels) >= 2 and all(e.converged or _SINGULAR_NOTE in e.method for _, e in gate):
                 break
             n_next, t_next = _predict_next(levels, _refine(model, dim), dim_mesh)
-            elapsed = time.perf_counter() - t_start
-            if n_next > accuracy.dof_budget:
-                budget_note = f"max_dofs = {accuracy.dof_budget} (next level would need ~{n_next:.3g})"
-            elif accuracy.max_seconds is not None and elapsed + t_next > accuracy.max_seconds:
-                budget_note = (f"max_seconds = {accuracy.max_seconds:g} s ({elapsed:.1f} s used, next level "
-                               f"~{t_next:.1f} s)")
+            budget_note = _over_budget(levels, n_next, t_next, time.perf_counter() - t_start, accuracy)
             if budget_note:
-                if len(levels) == 1 and accuracy.max_seconds is None and n_next <= 4 * accuracy.dof_budget:
-                    budget_note = ""  # a single level cannot be verified: always try a second one
-                else:
-                    break
+                break
             k += 1
     finally:
         # never leave a gmsh session running in the background (gmsh is process-global)
@@ -666,9 +682,8 @@ def solve_forces(bodies, materials, *, contacts=(), B_applied=(0.0, 0.0, 0.0), m
         if linear_touching_hint:
             hint = (f"; {linear_touching_hint} touches another body with a linear mu_r, whose contact force is "
                     "mesh-dependent (docs/magnetics_forces.md): use a saturating B-H curve (bh = \"440C\") or a gap")
-        vals = " -> ".join(f"{v:.6g}" for v in last_two)
         raise NotConvergedError(
-            f"{name} did not converge: last two levels give {vals} {unit}, estimated error {e.error:.3g} {unit} > "
+            f"{name} did not converge: {_levels_text(e.levels, unit)}, estimated error {e.error:.3g} {unit} > "
             f"tolerance {e.tolerance:.3g} {unit} ({tol:g} relative); budget {budget_note or 'exhausted'}{hint}",
             quantity=name, values=last_two, error=e.error, tolerance=e.tolerance, budget=budget_note)
     fin = levels[-1]
@@ -901,11 +916,7 @@ def probe_field(bodies, materials, points, *, B_applied=(0.0, 0.0, 0.0), model: 
         if len(levels) >= 2 and all(e.converged for e in ests):
             break
         n_next, t_next = _predict_next(levels, _refine(model, dim), dim_mesh)
-        elapsed = time.perf_counter() - t_start
-        if n_next > accuracy.dof_budget and len(levels) >= 2:
-            budget_note = f"max_dofs = {accuracy.dof_budget} (next level would need ~{n_next:.3g})"
-        elif accuracy.max_seconds is not None and elapsed + t_next > accuracy.max_seconds:
-            budget_note = f"max_seconds = {accuracy.max_seconds:g} s"
+        budget_note = _over_budget(levels, n_next, t_next, time.perf_counter() - t_start, accuracy)
         if budget_note:
             break
         k += 1
@@ -913,9 +924,9 @@ def probe_field(bodies, materials, points, *, B_applied=(0.0, 0.0, 0.0), model: 
     if not converged and not accuracy.accept_unconverged:
         i = max(range(len(ests)), key=lambda q: ests[q].error / max(ests[q].tolerance, 1e-300))
         e = ests[i]
-        vals = " -> ".join(f"{v:.6g}" for _, v in e.levels[-2:])
         raise NotConvergedError(
-            f"|B| at point {i} {tuple(P[i])} did not converge: last two levels give {vals} T, estimated error "
+            f"|B| at point {i} ({', '.join(f'{x:.6g}' for x in P[i])}) m did not converge: {_levels_text(e.levels, 'T')}, "
+            "estimated error "
             f"{e.error:.3g} T > tolerance {e.tolerance:.3g} T ({tol:g} relative); budget {budget_note}",
             quantity=f"|B| at point {i}", values=[v for _, v in e.levels[-2:]], error=e.error, tolerance=e.tolerance,
             budget=budget_note)
@@ -1146,7 +1157,7 @@ def solve_periodic_F0(bead, magnets, materials, *, pitch: float, polarity: str =
         b_pos = [b.name for b in sm.bodies].index(bead.name)
         floor = tol * _shell_B2(view, view.body_elements[b_pos]) / (2 * MU0) * area * fscale
         t3 = time.perf_counter()
-        levels.append({"dofs": int(sol.dofs), "times": {"mesh": t1 - t0, "solve": t2 - t1, "forces": t3 - t2}})
+        levels.append({"dofs": int(sol.dofs), "resolution": res, "times": {"mesh": t1 - t0, "solve": t2 - t1, "forces": t3 - t2}})
         seq.append((int(sol.dofs), F0))
         est = richardson(seq, dim=dim_mesh, assumed_order=2.0, tolerance=tol, floor=floor, unit=unit)
         if progress is not None:
@@ -1154,11 +1165,7 @@ def solve_periodic_F0(bead, magnets, materials, *, pitch: float, polarity: str =
         if len(seq) >= 2 and est.converged:
             break
         n_next, t_next = _predict_next(levels, _refine(model, dim), dim_mesh)
-        elapsed = time.perf_counter() - t_start
-        if n_next > accuracy.dof_budget and len(seq) >= 2:
-            budget_note = f"max_dofs = {accuracy.dof_budget} (next level would need ~{n_next:.3g})"
-        elif accuracy.max_seconds is not None and elapsed + t_next > accuracy.max_seconds and len(seq) >= 2:
-            budget_note = f"max_seconds = {accuracy.max_seconds:g} s"
+        budget_note = _over_budget(levels, n_next, t_next, time.perf_counter() - t_start, accuracy)
         if budget_note:
             break
         k += 1
@@ -1168,9 +1175,8 @@ def solve_periodic_F0(bead, magnets, materials, *, pitch: float, polarity: str =
            + (f", z = {zb:.6g} m symmetric" if use_z else "") + f"; phi = 0 at R = {R:.3g} m{trunc}); " + est.method)
     est = Estimate(est.value, est.error, est.converged, est.levels, est.order, unit, how, est.extrapolated, est.tolerance)
     if not est.converged and not accuracy.accept_unconverged:
-        vals = " -> ".join(f"{v:.6g}" for _, v in est.levels[-2:])
         raise NotConvergedError(
-            f"F0_infinite (periodic cell) did not converge: last two levels give {vals} {unit}, estimated error "
+            f"F0_infinite (periodic cell) did not converge: {_levels_text(est.levels, unit)}, estimated error "
             f"{est.error:.3g} {unit} > tolerance {est.tolerance:.3g} {unit} ({tol:g} relative); budget {budget_note}",
             quantity="F0_infinite", values=[v for _, v in est.levels[-2:]], error=est.error, tolerance=est.tolerance,
             budget=budget_note)

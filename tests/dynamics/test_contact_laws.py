@@ -268,7 +268,8 @@ def _bead_on_substrate(N, mu, F_load_substrate=None):
     return Network((Bead(np.zeros(3), R, m, I),), (c,)), m, I
 
 
-def test_bead_sliding_into_rolling_on_the_substrate():
+@pytest.mark.parametrize("dofs", ["auto", "full"])  # the reduced (sagittal) and the all-6-DOF kernel paths
+def test_bead_sliding_into_rolling_on_the_substrate(dofs):
     """A bead pressed on the substrate by its magnet (N = 5 N) is launched sliding at v0 = 1 m/s
     without spin. Rigid-body closed form with Coulomb friction: v(t) = v0 - mu N t / m while the
     contact point slips, spin-up mu N R / I; slipping stops at t* = 2 m v0 / (7 mu N) (I = 2/5 m
@@ -280,10 +281,13 @@ def test_bead_sliding_into_rolling_on_the_substrate():
     N, mu, v0 = 5.0, 0.2, 1.0
     net, m, I = _bead_on_substrate(N, mu)
     ts = 2 * m * v0 / (7 * mu * N)
-    res = td.simulate(net, None, duration=3 * ts, dt=2e-7, model="nonlinear", driver=FREE, v0=np.array([v0, 0.0, 0.0]),
-                      contact_law="mindlin-coulomb", record_every=10)
-    assert res.summary["dofs"] == "sagittal"
+    v_init = np.array([v0, 0.0, 0.0]) if dofs == "auto" else np.array([v0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    res = td.simulate(net, None, duration=3 * ts, dt=2e-7, model="nonlinear", driver=FREE, v0=v_init,
+                      contact_law="mindlin-coulomb", record_every=10, dofs=dofs)
+    assert res.summary["dofs"] == ("sagittal" if dofs == "auto" else "full")
     vel = res.dataset.velocity.values[:, 0, :]
+    if dofs == "full":  # (ux, uy, uz, phix, phiy, phiz) -> the sagittal (ux, uy, phiz) of the reduced run
+        vel = vel[:, [0, 1, 5]]
     t = res.dataset.time.values
     vx, wz = vel[:, 0], vel[:, 2]
     assert np.interp(ts / 2, t, vx) == pytest.approx(v0 - mu * N * ts / (2 * m), rel=3e-3)

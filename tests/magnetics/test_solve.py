@@ -231,10 +231,25 @@ def test_not_converged_names_quantity_values_and_budget_no_contact_hint():
     bodies = [m, Sphere("b0", (0.0, 3e-3, 0.0), 2e-3)]
     with pytest.raises(NotConvergedError) as ei:
         solve_forces(bodies, {"m0": pm, "b0": SoftMagnetic(700.0)},
-                     accuracy=Accuracy(tolerance=1e-5, max_dofs=6000))
+                     accuracy=Accuracy(tolerance=1e-5, max_dofs=30000))
     msg = str(ei.value)
     assert "bead 0" in msg and "->" in msg and "max_dofs" in msg and "mu_r" not in msg
     assert len(ei.value.values) == 2 and ei.value.error > ei.value.tolerance
+
+
+def test_max_dofs_holds_for_the_second_level_too():
+    """max_dofs is the user's limit for every level: when already the next level would exceed it,
+    the one level solved is reported as unverifiable and the message says how to proceed (a 3D
+    probe run once built a 3.3 M-DOF second level past a 1.5 M budget, 12 GB)."""
+    m, pm = magnet()
+    bodies = [m, Sphere("b0", (0.0, 3e-3, 0.0), 2e-3)]
+    with pytest.raises(NotConvergedError) as ei:
+        solve_forces(bodies, {"m0": pm, "b0": SoftMagnetic(700.0)}, accuracy=Accuracy(tolerance=1e-5, max_dofs=6000))
+    msg = str(ei.value)
+    assert "the only level gives" in msg and "single level" in msg and "lower model.resolution" in msg
+    ft = solve_forces(bodies, {"m0": pm, "b0": SoftMagnetic(700.0)},
+                      accuracy=Accuracy(tolerance=1e-5, max_dofs=6000, accept_unconverged=True))
+    assert len(ft.levels) == 1 and not ft.supports[0].F.converged
 
 
 def test_not_converged_hint_when_a_linear_bead_touches():
