@@ -1,6 +1,7 @@
 """The final console summary of a run: loads with their error bars, gaps, ZGV points, warnings."""
 from __future__ import annotations
 
+import math
 import sys
 
 
@@ -10,7 +11,10 @@ def fmt_load(d) -> str:
     if d.get("source") == "scene":
         return f"{d['value']:.4g} N (given)"
     mark = "" if d.get("converged", True) else "  UNVERIFIED: tolerance not met"
-    return f"{d['value']:.4g} ± {d.get('error_estimate', float('nan')):.2g} N ({d.get('source')}){mark}"
+    err = d.get("error_estimate")
+    if err is None or not math.isfinite(err):  # one level, or no mesh limit: no error bar at all (JSON null)
+        return f"{d['value']:.4g} N ({d.get('source')}), no error estimate{mark or '  UNVERIFIED'}"
+    return f"{d['value']:.4g} ± {err:.2g} N ({d.get('source')}){mark}"
 
 
 def print_run_summary(s: dict, out, stream=None) -> None:

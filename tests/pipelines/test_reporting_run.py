@@ -267,7 +267,9 @@ def test_field_run_page_and_notebook(field3d):
     text = plain(page)
     F = field3d.summary["loads"]["F"]
     assert F["source"] == "fem" and F["converged"] is False
-    assert f"{F['value']:.4g} ± {F['error_estimate']:.2g} N (fem) UNVERIFIED" in plain(headline_of(page))
+    # one level within max_dofs: no error estimate at all (JSON null), never a made-up bar
+    assert F["error_estimate"] is None
+    assert f"{F['value']:.4g} N (fem) UNVERIFIED" in plain(headline_of(page))
     for res, dofs in field3d.summary["field"]["levels"]:
         assert f" {dofs} " in text  # the refinement levels table
     for b in field3d.forces.bodies:
@@ -279,7 +281,7 @@ def test_field_run_page_and_notebook(field3d):
     assert "field.vtm" in text and "vtkBlockColors" in text
     nb = htmllib.unescape(field3d._repr_html_())
     method = field3d.forces.supports[0].F.method
-    assert "ForceTable" in nb and "UNVERIFIED" in nb and method.startswith("Richardson") and method in nb
+    assert "ForceTable" in nb and "UNVERIFIED" in nb and method == "single level: no error estimate" and method in nb
     check_links(page, field3d.out)
 
 
@@ -452,3 +454,13 @@ def test_fit_page_shows_the_fit(tmp_path):
     assert "magran fit --band-edge 1870" in text and "first-order propagation" in text
     assert "class='headline'" in page and "fit.json" in text
     check_links(page, tmp_path)
+
+
+def test_console_summary_of_a_load_without_error_bar():
+    """A load from a single level (JSON null error) prints as such, never crashes or shows '± nan'."""
+    from pipelines.commands._summary import fmt_load
+
+    assert fmt_load({"value": 1.2211, "error_estimate": None, "converged": False, "source": "fem"}) == \
+        "1.221 N (fem), no error estimate  UNVERIFIED: tolerance not met"
+    assert fmt_load({"value": 1.0136, "error_estimate": 0.0061, "converged": True, "source": "fem"}) == \
+        "1.014 ± 0.0061 N (fem)"
