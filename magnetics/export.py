@@ -147,7 +147,7 @@ def region_names(grid) -> list[str]:
     return [ids[i] for i in sorted(ids)]
 
 
-def write_vtu(sol, path) -> Path:
+def write_vtu(sol, path, *, grid=None) -> Path:
     """Write the physical mesh with the field for ParaView (VTK XML, binary, zlib-compressed).
 
     Cell data (element means, :func:`field_cell_data`): ``B (T)``, ``H (A/m)``, ``|B| (T)``,
@@ -157,13 +157,20 @@ def write_vtu(sol, path) -> Path:
     z = thesis y and B = (B_r, B_z, 0).
     """
     path = Path(path)
-    grid = _field_grid(sol)
+    grid = _field_grid(sol) if grid is None else grid
     with _atomic_file(path) as tmp:
         grid.save(str(tmp), binary=True)
     return path
 
 
-def write_body_blocks(sol, path, *, include_air: bool = True) -> Path:
+def write_field_files(sol, vtu_path, vtm_path) -> tuple[Path, Path]:
+    """:func:`write_vtu` and :func:`write_body_blocks` from one field grid (built once: the element
+    means of the field cost ~1 s on a 60k-DOF 3D model)."""
+    grid = _field_grid(sol)
+    return write_vtu(sol, vtu_path, grid=grid), write_body_blocks(sol, vtm_path, grid=grid)
+
+
+def write_body_blocks(sol, path, *, include_air: bool = True, grid=None) -> Path:
     """Write ``path`` (.vtm) grouping the field mesh into one named block per region.
 
     Blocks are the magnets, beads and (``include_air``) the air, named as the scene's regions, each a
@@ -176,7 +183,7 @@ def write_body_blocks(sol, path, *, include_air: bool = True) -> Path:
     path = Path(path)
     if path.suffix != ".vtm":
         raise ValueError(f"path = {str(path)!r}: a multiblock file must end in .vtm")
-    grid = _field_grid(sol)
+    grid = _field_grid(sol) if grid is None else grid
     names = region_names(grid)
     rid = np.asarray(grid.cell_data[ARRAY_NAMES["region"]])
     mb = pv.MultiBlock()

@@ -176,11 +176,14 @@ class StageCache:
             if os.path.exists(tmp):
                 os.unlink(tmp)
 
-    def get_or_compute(self, stage: str, inputs: Any, compute: Callable[[], Any], schema: int = 1) -> Any:
+    def get_or_compute(self, stage: str, inputs: Any, compute: Callable[[], Any], schema: int = 1,
+                       accept: Callable[[Any], bool] | None = None) -> Any:
+        """The cached value of ``stage`` for ``inputs``, else ``compute()`` (stored). ``accept``: an
+        entry it rejects (e.g. one stored without the figures now wanted) is recomputed and replaced."""
         key = stage_key(stage, inputs, schema)
         if self._usable():
             value = self.load(stage, key)
-            if value is not None:
+            if value is not None and (accept is None or accept(value)):
                 self.hits.append(stage)
                 return value
         value = compute()

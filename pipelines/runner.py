@@ -156,14 +156,15 @@ def _inputs_of(scene: Scene) -> list:
     return files
 
 
-def field_files(table) -> dict:
+def field_files(table, figures: bool = True) -> dict:
     """The field's files as bytes {name: bytes} (so a cached field re-writes them), and notes.
 
     ``field.vtu`` (ParaView: B, H, |B|, mu_r, region id, phi, units in the array names),
     ``field.vtm`` with its folder ``field/`` (one block per body; names ``field/<block>.vtu``),
-    ``field.png`` and, for a 3D model, the static view ``field_3d.png``.
+    and with ``figures`` ``field.png`` and, for a 3D model, the static view ``field_3d.png``
+    (about as long as the free chain's verified solve: sweeps leave them out).
     """
-    from magnetics.export import plot_field_png, render_field_3d, write_body_blocks, write_vtu
+    from magnetics.export import plot_field_png, render_field_3d, write_field_files
 
     sol = table.solution
     if sol is None:
@@ -171,10 +172,10 @@ def field_files(table) -> dict:
     files, notes = {}, {}
     with tempfile.TemporaryDirectory() as td:
         td = Path(td)
-        write_vtu(sol, td / "field.vtu")
-        write_body_blocks(sol, td / "field.vtm")
-        plot_field_png(sol, td / "field.png")
-        if sol.model == "3d":  # a perspective view of the 3D solution (pyvista, off-screen)
+        write_field_files(sol, td / "field.vtu", td / "field.vtm")
+        if figures:
+            plot_field_png(sol, td / "field.png")
+        if figures and sol.model == "3d":  # a perspective view of the 3D solution (pyvista, off-screen)
             try:
                 render_field_3d(td / "field.vtu", td / "field_3d.png")
             except Exception as exc:  # no OpenGL on this machine: the data are complete without the view
@@ -185,16 +186,15 @@ def field_files(table) -> dict:
     return {"files": files, "notes": notes}
 
 
-def compute_field(scene: Scene, structure, *, accept_unconverged=None, progress=None) -> dict:
-    """The cached unit of the field stage: the ForceTable and its files."""
+def compute_field(scene: Scene, structure, *, accept_unconverged=None, progress=None, figures: bool = True) -> dict:
+    """The cached unit of the field stage: the ForceTable, its files and whether they hold the figures."""
     table = field_stage.solve_forces(scene, structure, accept_unconverged=accept_unconverged, progress=progress)
-    out = {"table": table, **field_files(table)}
-    return out
+    return {"table": table, **field_files(table, figures), "figures": figures}
 
 
 def run(scene, out, *, progress: bool = True, cache: StageCache | None = None, cache_dir=None,
         report: bool = True, force: bool = False, accept_unconverged: bool | None = None,
-        command: str = "magran run", plots: bool = True) -> Result:
+        command: str = "magran run", plots: bool = True, field_figures: bool = True) -> Result:
     """Run a scene end to end and write its outputs into ``out`` (see module docstring).
 
     Parameters
@@ -211,6 +211,9 @@ def run(scene, out, *, progress: bool = True, cache: StageCache | None = None, c
         Replace an ``out`` that magran did not write (never the scene's folder or the current one).
     plots : bool
         Write the figures (False: data files only).
+    field_figures : bool
+        Also draw the field figures (``field.png``, ``field_3d.png``); the field's data files
+        are always written. Off in sweep points (the figures cost about as much as a 3D solve).
     accept_unconverged : bool, optional
         Keep loads that missed ``model.tolerance`` (marked unverified) instead of failing.
     """
@@ -220,6 +223,7 @@ def run(scene, out, *, progress: bool = True, cache: StageCache | None = None, c
         field_stage.field_model(scene)
         field_stage.accuracy(scene)
     cache = cache or StageCache(cache_dir)
+    seen = len(cache.hits), len(cache.misses), len(cache.rejected)  # a cache object may serve several runs
     out = Path(out)
     protect = _inputs_of(scene)
     check_output_directory(out, force=force, protect=protect)
@@ -240,8 +244,10 @@ def run(scene, out, *, progress: bool = True, cache: StageCache | None = None, c
                 bar.step("field: FEM + forces")
                 t0 = time.perf_counter()
                 key = {"scene": scene.canonical(*FIELD_SECTIONS), "accept_unconverged": accept_unconverged}
+                figures = plots and field_figures
                 unit = cache.get_or_compute("field", key, lambda: compute_field(
-                    scene, structure, accept_unconverged=accept_unconverged, progress=bar.note))
+                    scene, structure, accept_unconverged=accept_unconverged, progress=bar.note, figures=figures),
+                    accept=lambda u: u.get("figures", True) or not figures)  # an entry without the figures wanted: redo
                 forces = unit["table"]
                 for name, data in unit.get("files", {}).items():  # field.vtm's blocks live in field/
                     (tmp / name).parent.mkdir(parents=True, exist_ok=True)
@@ -316,7 +322,8 @@ def run(scene, out, *, progress: bool = True, cache: StageCache | None = None, c
                     spacetime_map(td.dataset, tmp / "spacetime.png", scene.drive.direction)
             summary["warnings"] = warnings_list
             summary["timings_s"] = timings
-            summary["cache"] = {"hits": cache.hits, "misses": cache.misses, "rejected": cache.rejected,
+            summary["cache"] = {"hits": cache.hits[seen[0]:], "misses": cache.misses[seen[1]:],
+                                "rejected": cache.rejected[seen[2]:],
                                 "directory": str(cache.directory)}
             summary["seconds"] = time.perf_counter() - t_start
             summary = json_safe(summary)

@@ -96,7 +96,8 @@ def run_point(scene_raw: dict, point_dir: str, base_dir: str, values: dict, sour
     try:
         scene = Scene.from_dict(scene_raw, base_dir=base_dir, source=source)
         # the sweep's own page shows the grid; a point keeps its data and figures, not a full report
-        res = run(scene, pdir / "run", progress=False, report=False, command=f"magran sweep point {values}")
+        res = run(scene, pdir / "run", progress=False, report=False, field_figures=False,
+                  command=f"magran sweep point {values}")
         out = {"status": "ok", "values": values, "seconds": time.perf_counter() - t0, "summary": res.summary}
         _write_json(pdir / "result.json", out)
         return out

@@ -211,6 +211,17 @@ bh = "440C"
     assert "field" in r2.summary["cache"]["hits"]
     assert r2.summary["loads"]["F0"] == F0
     assert (tmp_path / "b" / "field.png").is_file()  # field files re-written from the cache
+    # a sweep point leaves the field figures out; the next run that wants them redoes the stage (a
+    # cache entry never stands in for outputs it lacks), and the one after reuses that entry
+    other = Scene.load(scene).updated({"model.tolerance": 0.03})
+    r3 = run(other, tmp_path / "c", progress=False, cache=StageCache(tmp_path / "cache"), field_figures=False)
+    assert not (tmp_path / "c" / "field.png").exists() and (tmp_path / "c" / "field.vtu").is_file()
+    assert r3.summary["cache"]["misses"] == ["field"]
+    r4 = run(other, tmp_path / "d", progress=False, cache=cache)  # one cache object for several runs: per-run hits
+    assert "field" not in r4.summary["cache"]["hits"] and (tmp_path / "d" / "field.png").is_file()
+    assert r4.summary["loads"]["F0"] == r3.summary["loads"]["F0"]
+    r5 = run(other, tmp_path / "e", progress=False, cache=StageCache(tmp_path / "cache"), field_figures=False)
+    assert "field" in r5.summary["cache"]["hits"]
 
 
 def _dies_on_first_attempt(scene_raw, point_dir, base_dir, values, source):
