@@ -148,12 +148,8 @@ def test_infinite_chain_two_cell_protocol_planar(tmp_path, capsys):
     assert "did not converge" in capsys.readouterr().err
 
 
-def test_periodic_cell_reaches_the_scene(tmp_path, capsys):
-    """forces.infinite_method = "periodic" gives the infinite chain's F0 from one cell with its error
-    bar (planar model with a depth: cheap); the periodic value lies below the two-bead F0 (the
-    two-bead contact carries the pull of both magnets' end fields: 3D 1.014 N vs 0.586 N, planar
-    measured 3.90 vs 2.43 N); the magnetics tests check the cell against long finite chains."""
-    body = textwrap.dedent("""
+#: two touching 440C beads on alternating 4 x 10 mm magnets, planar with a depth (cheap, in N)
+PLANAR_CHAIN = textwrap.dedent("""
     [model]
     dimension = "planar"
     depth = "4 mm"
@@ -169,10 +165,15 @@ def test_periodic_cell_reaches_the_scene(tmp_path, capsys):
     remanence = "1.37 T"
     [layout.bead]
     bh = "440C"
-    [forces]
-    infinite = true
-    infinite_method = "periodic"
-    """)
+""")
+
+
+def test_periodic_cell_reaches_the_scene(tmp_path, capsys):
+    """forces.infinite_method = "periodic" gives the infinite chain's F0 from one cell with its error
+    bar (planar model with a depth: cheap); the periodic value lies below the two-bead F0 (the
+    two-bead contact carries the pull of both magnets' end fields: 3D 1.014 N vs 0.586 N, planar
+    measured 3.90 vs 2.43 N); the magnetics tests check the cell against long finite chains."""
+    body = PLANAR_CHAIN + '[forces]\ninfinite = true\ninfinite_method = "periodic"\n'
     p = tmp_path / "p.toml"
     p.write_text(body)
     assert main(["forces", str(p), "--json", "-q"]) == 0
@@ -188,23 +189,7 @@ def test_infinite_flag_defaults_to_the_periodic_cell(tmp_path, capsys):
     planes used; the value must lie below the two-bead F0 (the two-bead contact also carries both
     magnets' end fields: planar measured 3.90 vs 2.43 N, see test_periodic_cell_reaches_the_scene)."""
     p = tmp_path / "p.toml"
-    p.write_text(textwrap.dedent("""
-    [model]
-    dimension = "planar"
-    depth = "4 mm"
-    tolerance = "2 %"
-    [layout]
-    kind = "chain"
-    count = 2
-    diameter = "15.875 mm"
-    magnet_gap = "10 mm"
-    [layout.magnet]
-    shape = "rectangle"
-    size = ["4 mm", "10 mm"]
-    remanence = "1.37 T"
-    [layout.bead]
-    bh = "440C"
-    """))
+    p.write_text(PLANAR_CHAIN)
     assert main(["forces", str(p), "--infinite", "-q"]) == 0
     text = capsys.readouterr().out
     assert "symmetry planes: x = 0 mm (phi = 0)" in text  # alternating magnets: antisymmetric about the cell centre
