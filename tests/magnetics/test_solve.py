@@ -428,6 +428,71 @@ def test_reduced_model_reproduces_the_full_model():
     assert f0[0] == -f1[0] and f0[1] == f1[1]
 
 
+def test_half_model_equals_the_full_model_on_the_mirrored_mesh():
+    """The mirror-plane conditions are exact: the half model of a planar free chain (alternating
+    magnets, plane x = 0 antisymmetric, phi = 0 on it) and the full model solved on the half mesh
+    reflected across the plane (the same discrete space) give the same potential and element B to
+    round-off (measured 5e-14, 2e-13) and the same magnet forces (6e-14). The bead forces differ by
+    the force method's own discretisation error (measured 1.1e-4 relative): the volume method's
+    virtual displacement g is the discrete harmonic extension of the bead's indicator, which in the
+    half model is mirror symmetric about the plane and in the full model vanishes on the mirror bead."""
+    import dataclasses
+
+    from skfem import MeshTri
+
+    from magnetics.export import field_cell_data
+    from magnetics.fem import solve_field
+    from magnetics.forces import body_force, view_from_solution
+    from magnetics.solve import _mesh_level
+    from magnetics.symmetry import find_planes, fold_body, reassemble_force
+    from meshes.geometry import Rectangle
+
+    D, gap = 15.875e-3, 1e-3
+    xs = (-(D + gap) / 2, (D + gap) / 2)
+    bodies = [Rectangle(f"m{i}", (x, -5e-3), (4e-3, 10e-3)) for i, x in enumerate(xs)]
+    bodies += [Sphere(f"b{i}", (x, 10e-3, 0.0), D) for i, x in enumerate(xs)]
+    mats = {"m0": PermanentMagnet((0.0, 1.37, 0.0), 1.05), "m1": PermanentMagnet((0.0, -1.37, 0.0), 1.05),
+            "b0": SoftMagnetic(700.0), "b1": SoftMagnetic(700.0)}
+    planes, _ = find_planes(bodies, mats, np.zeros(3), "planar", ("x",))
+    assert [(q.axis, q.kind) for q in planes] == [("x", "antisymmetric")]
+    model = FieldModel(dimension="planar", boundary="dirichlet", curved=False, symmetry=("x",))
+    half, _ = _mesh_level(bodies, "planar", model, 2, 1.0, planes)
+    # reflect the half mesh across x = 0, sharing the nodes on the plane
+    p, t = half.mesh.p, half.mesh.t
+    off = np.flatnonzero(np.abs(p[0]) > 1e-12 * half.outer_radius)
+    image = np.arange(p.shape[1])
+    image[off] = p.shape[1] + np.arange(off.size)
+    mesh = MeshTri(np.hstack([p, p[:, off] * np.array([[-1.0], [1.0]])]),
+                   np.hstack([t, image[t][[0, 2, 1]]]))  # a reflection reverses the orientation
+    ne = t.shape[1]
+    partner = {"m1": "m0", "b1": "b0", "air": "air"}
+    regions = {}
+    for name, el in half.regions.items():
+        regions.setdefault(name, []).append(el)
+        regions.setdefault(partner[name], []).append(el + ne)
+    bf = mesh.boundary_facets()
+    r = np.linalg.norm(mesh.p[:, mesh.facets[:, bf]].mean(axis=1) - np.asarray(half.center)[:, None], axis=0)
+    full = dataclasses.replace(half, mesh=mesh, regions={k: np.concatenate(v) for k, v in regions.items()},
+                               boundaries={"outer": bf[r > 0.99 * half.outer_radius]}, planes=(), plane_offsets={},
+                               absent=(), bodies=tuple(bodies))
+    sol_h = solve_field(half, {n: mats[n] for n in ("m1", "b1")}, order=2, boundary="dirichlet",
+                        planes={"x": "antisymmetric"})
+    sol_f = solve_field(full, mats, order=2, boundary="dirichlet", planes={})
+    n = p.shape[1]  # the vertex values come first in both P2 bases
+    assert np.abs(sol_h.potential[:n] - sol_f.potential[:n]).max() < 1e-10 * np.abs(sol_f.potential).max()
+    Bh, Bf = field_cell_data(sol_h)["B"], field_cell_data(sol_f)["B"]
+    assert np.abs(Bh - Bf[:ne]).max() < 1e-10 * np.abs(Bf).max()
+    labels = {"m0": ("magnet", 0), "m1": ("magnet", 1), "b0": ("bead", 0), "b1": ("bead", 1)}
+    vh = view_from_solution(sol_h, labels={k: labels[k] for k in ("m1", "b1")})
+    vf = view_from_solution(sol_f, labels=labels)
+    for body in bodies:
+        Ff = body_force(vf, vf.body_labels.index(labels[body.name]), "volume").force
+        img, flips, cuts = fold_body(body, list(half.bodies), planes)
+        Fh = reassemble_force(body_force(vh, vh.body_labels.index(labels[img]), "volume").force, flips, cuts)
+        rel = np.abs(Ff - Fh).max() / np.abs(Ff).max()
+        assert rel < (1e-10 if body.name.startswith("m") else 1e-3), (body.name, Ff, Fh)
+
+
 # ----------------------------------------------------------------------------- periodic cell
 def _cell(D=15.875e-3, x_mag=0.0, mag_d=4e-3):
     bead = Sphere("b", (0.0, 10e-3, 0.0), D)
