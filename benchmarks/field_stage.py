@@ -15,7 +15,8 @@ C. Field of a 6 x 3 mm cylinder magnet (B_r = 1.32 T, mu_r = 1) at 60 probes >= 
    surface, against magpylib (independent closed form), axisymmetric and 3D.
 D. Infinite chain: periodic-cell F0 (3D and planar) next to the two-bead F0 and the contact loads
    of finite chains (planar 5-21 beads; 3D 3-9 beads with --chains3d).
-F. A 6-point B_r sweep of the free chain (--sweep-only adds it to an existing JSON).
+F. A 6-point B_r sweep of the free chain (--sweep-only adds it to an existing JSON; --sweep-cli
+   times `magran sweep` as a user runs it, two dask workers, and writes the target summary).
 E. Time per stage before (the README's first command as it ran before this work: full 3D model,
    straight P1, resolution 0.7, Newton re-assembled each step, no verification) and after (the
    default of solve_forces: verified to 1 %).
@@ -238,6 +239,63 @@ def case_sweep(points=6):
     return {"points": rows, "total_seconds": time.perf_counter() - t_all}
 
 
+def case_sweep_cli(points=6):
+    """The same sweep as a user runs it: ``magran sweep`` on the README's scene, two dask workers,
+    a fresh cache, the whole chain per point; wall time of the command and the field stage per point."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    scene = ROOT / "examples" / "free_chain_B2.toml"
+    with tempfile.TemporaryDirectory() as td:
+        env = dict(os.environ, MAGRAN_CACHE=str(Path(td) / "cache"))
+        out = Path(td) / "sweep"
+        cmd = ["magran", "sweep", str(scene), "--set", f"layout.magnet.remanence=1.20:1.45:{points}", "--out", str(out),
+               "-q"]
+        l0 = load()
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True, env=env, capture_output=True)
+        wall = time.perf_counter() - t
+        rows = []
+        for f in sorted((out / "points").glob("*/result.json")):
+            summ = json.loads(f.read_text())["summary"]
+            rows.append({"field_s": summ["timings_s"]["field"], "F0": summ["loads"]["F0"]})
+        shutil.rmtree(out, ignore_errors=True)
+    return {"command": "magran sweep examples/free_chain_B2.toml --set layout.magnet.remanence=1.20:1.45:6",
+            "workers": 2, "wall_s": wall, "load_start": l0, "load_end": load(), "points": rows}
+
+
+def targets(res) -> dict:
+    """The issue's targets next to what the results show (met or not, and by how much)."""
+    out = {}
+    g = res.get("G_free_chain_speed", {}).get("runs", {}).get("after")
+    if g:
+        best = min(r["wall"] for r in g)
+        out["free-chain F0 verified to 1 % in < 5 s field-stage time, idle"] = {
+            "measured_s": best, "load": min(r["load"] for r in g), "met": best < 5.0,
+            "why_not": None if best < 5.0 else "two sequential levels (24.8k + 62.7k DOFs); the second level's solve "
+                                               "(~3.9 s: basis and fixed assembly of the curved P2 model, 4 Newton "
+                                               "steps of AMG-CG) alone is most of the budget"}
+    sw = res.get("F_sweep_Br_cli")
+    if sw:
+        out["6-point B_r sweep of the free chain from geometry < 60 s on 2 cores"] = {
+            "measured_s": sw["wall_s"], "load": sw["load_start"], "met": sw["wall_s"] < 60.0}
+    peer = OUT / "peer_fem_1thread.json"
+    if peer.exists():
+        r = json.loads(peer.read_text()).get("ratios", {})
+        a3 = {x["threshold"]: x for x in r.get("a_3d_max_error", [])}
+        if 0.02 in a3:
+            out["3D field of one magnet at 2 %, verified, < 3 s incl. meshing"] = {
+                "measured_s": a3[0.02]["magran_verified_s"], "met": a3[0.02]["magran_verified_s"] < 3.0}
+        for case, rows in r.items():
+            worst = max((x["ratio_single_level"] for x in rows if x.get("ratio_single_level")), default=None)
+            out[f"no slower than NGSolve at equal accuracy: {case}"] = {
+                "worst_ratio_single_level": worst,
+                "worst_ratio_verified": max((x["ratio_verified"] for x in rows if x.get("ratio_verified")), default=None),
+                "met_single_level": worst is not None and worst <= 1.0}
+    return out
+
+
 _SPEED_SNIPPET = r"""
 import json, os, time
 from magnetics.accuracy import Accuracy
@@ -347,6 +405,9 @@ def main(argv=None):
     ap.add_argument("--speed", action="store_true", help="run only the free-chain per-stage timing (G)")
     ap.add_argument("--compare-with", default=None, help="with --speed: another magran checkout to time alongside")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--sweep-cli", action="store_true", help="time `magran sweep` of the free chain (2 workers) and "
+                    "add it and the target summary to the JSON")
+    ap.add_argument("--targets", action="store_true", help="only recompute the target summary from the JSON files")
     args = ap.parse_args(argv)
     if args.speed:
         res = json.loads((OUT / "field_stage.json").read_text())
@@ -357,6 +418,14 @@ def main(argv=None):
         res = json.loads((OUT / "field_stage.json").read_text())
         res["F_sweep_Br"] = case_sweep()
         (OUT / "field_stage.json").write_text(json.dumps(res, indent=1, default=float))
+        return
+    if args.sweep_cli or args.targets:
+        res = json.loads((OUT / "field_stage.json").read_text())
+        if args.sweep_cli:
+            res["F_sweep_Br_cli"] = case_sweep_cli()
+        res["targets"] = targets(res)
+        (OUT / "field_stage.json").write_text(json.dumps(res, indent=1, default=float))
+        print(json.dumps(res["targets"], indent=1))
         return
     if args.replot:
         plot(json.loads((OUT / "field_stage.json").read_text()), OUT / "field_stage.png")
