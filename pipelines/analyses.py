@@ -286,6 +286,13 @@ def _group_velocity(c: _Common, g) -> AnalysisOutput:
     gfld = c.fld.select_sites(list(range(g.beads[0], g.beads[1] + 1))) if g.beads else c.fld
     # continuous (ramped / swept) drives have no packet maximum: follow the front instead
     method = "front" if c.drive.get("kind") in ("ramped-sine", "sweep") else "peak"
+    need = 2 * c.fld.sampling_rate_hz / c.fld.n_time  # the band must hold two frequency bins of the record
+    for fc in carriers:
+        if g.bandwidth_hz(fc) < need:
+            raise ValueError(f"analysis.group_velocity.bandwidth = {g.bandwidth!r} is {g.bandwidth_hz(fc):.4g} Hz at "
+                             f"the carrier {fc:g} Hz, below two frequency bins of this {c.fld.n_time / c.fld.sampling_rate_hz:.3g} s "
+                             f"record ({need:.4g} Hz): give a wider bandwidth (e.g. \"{1.2 * need:.3g} Hz\"), a higher "
+                             "carrier or a longer record")
     res = {fc: wa.group_velocity_time_of_flight(gfld, carrier_hz=fc, bandwidth_hz=g.bandwidth_hz(fc), method=method,
                                                 whiten=method == "peak") for fc in carriers}
     s = {"carriers_hz": list(res), "method": method, "measured_m_s": [r.velocity_m_s for r in res.values()],

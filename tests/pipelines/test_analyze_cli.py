@@ -256,6 +256,13 @@ def test_requested_resolution_beyond_the_data_is_an_error(tmp_path, capsys):
     assert main(["analyze", str(tmp_path / "m.csv"), "--out", str(tmp_path / "o"), "--scene", str(scene),
                  "--no-plots"]) == 2
     assert "needs a record of 0.2 s" in capsys.readouterr().err
+    # group velocity: a 10 % band at 3 kHz (300 Hz) holds less than two bins of a 2000-sample, 50 kHz
+    # record (2 / 0.04 s = 50 Hz: fine); at 500 samples (0.01 s, 200 Hz) a 1 kHz carrier's 100 Hz is not
+    write_csv(tmp_path / "s.csv", np.random.default_rng(2).normal(size=(500, 38)), 50e3)
+    assert main(["analyze", str(tmp_path / "s.csv"), "--out", str(tmp_path / "o2"), "--spacing", "15.875 mm",
+                 "--group-velocity", "1 kHz", "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert "analysis.group_velocity.bandwidth" in err and "200 Hz" in err and err.count("\n") == 1
 
 
 def test_a_pulse_has_no_harmonics_and_the_spectrum_plot_ends_where_its_content_does():
