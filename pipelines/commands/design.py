@@ -33,7 +33,7 @@ def run(args) -> int:
     print(f"design: {res.method} ({res.message}); {res.evaluations} evaluations in the search, {res.field_solves} new "
           f"FEM solves with the analysis at the optimum, {res.seconds:.3g} s")
     for k, v in res.best["values"].items():
-        print(f"  {k} = {v:.8g}")
+        print(f"  {k} = {_in_bound_units(args.scene, k, v)}")
     for o in s["objectives"]:
         v = o["value"]
         extra = f" (target {o['target']:.6g}, miss {o['miss']:+.2%})" if o["goal"] == "target" else f" ({o['goal']})"
@@ -52,3 +52,20 @@ def run(args) -> int:
         print("design: the target was NOT reached within the budget (best point written)")
         return 1
     return 0
+
+
+def _in_bound_units(scene_path, key: str, value: float) -> str:
+    """``value`` (SI) in the unit its bounds were written in (``4.2269 mm``), else the SI number."""
+    try:
+        from ..scene.scene import raw_section
+        from ..scene.units import registry
+
+        bound = raw_section(scene_path, "design")["variables"][key][0]
+        if isinstance(bound, str):
+            ureg = registry()
+            q = ureg.Quantity(bound)
+            if not q.dimensionless:
+                return f"{ureg.Quantity(value, q.to_base_units().units).to(q.units).magnitude:.6g} {q.units:~P}"
+    except Exception:  # the number is right either way; the unit is only for reading
+        pass
+    return f"{value:.8g}"

@@ -308,3 +308,16 @@ def test_sensitivity_and_tolerance_intervals_against_closed_forms(tmp_path):
     assert lo - 1e-6 * f <= t["min"] < lo + 0.01 * (hi - lo)
     assert hi - 0.01 * (hi - lo) < t["max"] <= hi + 1e-6 * f
     assert res.tolerance["seconds"] < 10
+
+
+def test_best_values_are_printed_in_the_units_of_their_bounds(tmp_path):
+    """The console line of a best variable reads in the unit its bounds were written in (pint's
+    conversion from SI), and falls back to the SI number for a bound without a unit."""
+    from pipelines.commands.design import _in_bound_units
+
+    p = tmp_path / "d.toml"
+    p.write_text('[design]\nvariables = { "layout.magnet.diameter" = ["3 mm", "8 mm"], '
+                 '"layout.magnet.remanence" = ["1.0 T", "1.45 T"], "layout.magnet.mu_r" = [1.0, 1.1] }\n')
+    assert _in_bound_units(p, "layout.magnet.diameter", 0.0042269257) == "4.22693 mm"
+    assert _in_bound_units(p, "layout.magnet.remanence", 1.37) == "1.37 T"
+    assert _in_bound_units(p, "layout.magnet.mu_r", 1.05) == "1.05"
