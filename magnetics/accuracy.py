@@ -28,7 +28,7 @@ are accepted at round-off instead of being refused forever.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np

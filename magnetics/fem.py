@@ -74,7 +74,7 @@ import scipy.sparse as sp
 from scipy.constants import mu_0 as MU0
 
 from meshes.builders import SceneMesh, build_mesh
-from meshes.geometry import Cuboid, Cylinder, Rectangle, Sphere
+from meshes.geometry import Cuboid, Cylinder, Rectangle
 
 __all__ = ["MU0", "ConvergenceError", "PermanentMagnet", "SoftMagnetic", "FieldSolution",
            "solve_field", "solve_scene", "choose_model", "BOUNDARIES", "ball_quadrature"]
@@ -966,18 +966,7 @@ def _newton(basis, nl, mu_q, src, H0, assemble, rhs, sub_solve, D, tol, max_iter
             break
         J = assemble(mu, c=c, Hv=H)
         delta, _, _ = sub_solve(J, -Fv, None)
-        alpha = 1.0
-        for _ in range(12):
-            trial = phi + alpha * delta
-            Ft, gt, Ht, mut, ct = residual(trial)
-            rt = np.linalg.norm(Ft) / scale
-            if np.isfinite(rt) and rt < (1 - 1e-4 * alpha) * res:
-                break
-            alpha *= 0.5
-        else:
-            raise ConvergenceError(f"Newton line search failed at iteration {it}: relative residual {res:.3g} "
-                                   f"(tolerance {tol:.1e})", res)
-        phi, Fv, g, H, mu, c, res = trial, Ft, gt, Ht, mut, ct, rt
+        phi, (Fv, g, H, mu, c), res = _line_search(residual, phi, delta, res, scale, it, tol)
         history.append(res)
     else:
         if res >= tol:
@@ -985,6 +974,22 @@ def _newton(basis, nl, mu_q, src, H0, assemble, rhs, sub_solve, D, tol, max_iter
                                    f"residual {res:.3g} (tolerance {tol:.1e})", res)
     return phi, {"residual_nonlinear": res, "nonlinear_iterations": len(history) - 1,
                  "residual_history": history, "residual": res, "iterations": len(history) - 1, "mu_q": mu}
+
+
+def _line_search(residual, phi, delta, res, scale, it, tol):
+    """Backtracking on the Newton step: halve alpha until the relative residual falls (Armijo,
+    sufficient decrease 1e-4 alpha), at most 12 times. ``residual(phi)`` returns a tuple whose
+    first entry is the residual vector. Returns (phi, residual tuple, relative residual)."""
+    alpha = 1.0
+    for _ in range(12):
+        trial = phi + alpha * delta
+        out = residual(trial)
+        rt = float(np.linalg.norm(out[0])) / scale
+        if np.isfinite(rt) and rt < (1 - 1e-4 * alpha) * res:
+            return trial, out, rt
+        alpha *= 0.5
+    raise ConvergenceError(f"Newton line search failed at iteration {it}: relative residual {res:.3g} "
+                           f"(tolerance {tol:.1e})", res)
 
 
 class _ReducedNewton:
@@ -1005,7 +1010,6 @@ class _ReducedNewton:
         stiffness, _, source, _ = _forms()
         self.basis, self.H0, self.D, self.solver, self.lin_tol = basis, H0, D, solver, lin_tol
         N = basis.N
-        mesh, elem = basis.mesh, basis.elem
         # fixed part: assembled once, on the whole basis with a zero coefficient on the nonlinear
         # elements (no second basis on the linear elements: on curved meshes its isoparametric
         # mapping cost as much as the main one); the zeros keep the nonlinear blocks in the
@@ -1168,18 +1172,7 @@ def _newton_reduced(basis, wt, nl, mu_q, src, H0, A_rob, D, solver, lin_tol, tol
         eta = max(lin_tol, min(ETA_MAX, 0.1 * res))
         delta, _, lit = op.solve(data, -F, eta)
         lin_its.append(int(lit))
-        alpha = 1.0
-        for _ in range(12):
-            trial = phi + alpha * delta
-            Ft, stt = op.residual(trial)
-            rt = float(np.linalg.norm(Ft)) / scale
-            if np.isfinite(rt) and rt < (1 - 1e-4 * alpha) * res:
-                break
-            alpha *= 0.5
-        else:
-            raise ConvergenceError(f"Newton line search failed at iteration {it}: relative residual {res:.3g} "
-                                   f"(tolerance {tol:.1e})", res)
-        phi, F, st, res = trial, Ft, stt, rt
+        phi, (F, st), res = _line_search(op.residual, phi, delta, res, scale, it, tol)
         history.append(res)
     else:
         if res >= tol:

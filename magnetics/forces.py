@@ -134,6 +134,22 @@ class ForceResult:
     info: dict = field(default_factory=dict)
 
 
+
+@BilinearForm
+def _laplace(u, v, w):
+    return dot(grad(u), grad(v))
+
+
+@BilinearForm
+def _laplace_axisym(u, v, w):
+    return dot(grad(u), grad(v)) * w.x[0]
+
+
+def _extension_laplacian(view):
+    """The form whose discrete harmonic extension gives the virtual displacement g: in the
+    axisymmetric model weighted by r (any g is valid; this one is the smooth axisymmetric one)."""
+    return _laplace_axisym if view.model == "axisym" else _laplace
+
 def maxwell_stress(B: np.ndarray) -> np.ndarray:
     """Maxwell stress tensor of vacuum ``T = (B (x) B - |B|^2 I / 2) / mu0``.
 
@@ -226,15 +242,7 @@ def _g_vertex_values(view: FieldView, positions, method: str):
     from skfem import ElementTriP1, ElementTetP1, ElementQuad1, ElementHex1
     e1 = {3: ElementTriP1(), 4: ElementTetP1() if mesh.p.shape[0] == 3 else ElementQuad1(), 8: ElementHex1()}[mesh.t.shape[0]]
     basis1 = Basis(mesh, e1, elements=view.air_elements)
-    if view.model == "axisym":
-        # the weight r makes the extension the axisymmetric harmonic one (any g is valid; this one is smooth)
-        @BilinearForm
-        def lap(u, v, w):
-            return dot(grad(u), grad(v)) * w.x[0]
-    else:
-        @BilinearForm
-        def lap(u, v, w):
-            return dot(grad(u), grad(v))
+    lap = _extension_laplacian(view)
     air_nodes = _set_nodes(view, view.air_elements)
     far = _beyond_band(view, positions, n_in, air_nodes)
     if far.size:
@@ -326,14 +334,7 @@ def boundary_traction(view: FieldView, facets, band: float | None = None) -> np.
     near_el = view.air_elements[~np.all(is_far[mesh.t[:, view.air_elements]], axis=0)]
     e1 = ElementTetP1() if mesh.p.shape[0] == 3 else ElementTriP1()
     basis1 = Basis(mesh, e1, elements=near_el)
-    if view.model == "axisym":
-        @BilinearForm
-        def lap(u, v, w):
-            return dot(grad(u), grad(v)) * w.x[0]
-    else:
-        @BilinearForm
-        def lap(u, v, w):
-            return dot(grad(u), grad(v))
+    lap = _extension_laplacian(view)
     K = asm(lap, basis1).tocsr()
     near_nodes = _set_nodes(view, near_el)
     outer = mesh.boundary_nodes()

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -735,8 +735,6 @@ def _mark_singular(ests, singular):
 
 def _linear_contact(bodies, mats):
     """Name of a linear soft body that touches another body (the contact-force hint), or ''."""
-    from meshes.geometry import bounding_box  # noqa: F401  (geometry only)
-
     for a in bodies:
         m = mats[a.name]
         if not (isinstance(m, SoftMagnetic) and not m.nonlinear):
@@ -865,9 +863,6 @@ def probe_field(bodies, materials, points, *, B_applied=(0.0, 0.0, 0.0), model: 
         ``B`` (n, 3) T, ``error`` (n,) T (estimated error of |B|), ``converged``; iterable as
         ``B, error, converged``.
     """
-    from meshes.builders import build_mesh
-
-    from .fem import solve_field
     from .symmetry import find_planes
 
     t_start = time.perf_counter()

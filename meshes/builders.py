@@ -601,7 +601,7 @@ def build_mesh(bodies, model, *, resolution: float = 1.0, outer_radius: float | 
             raise ValueError("planes: a Kelvin exterior needs every cutting plane through the air ball's centre; "
                              "use boundary 'dirichlet' with planes elsewhere")
         # contacts and gaps from OCC distances between the original bodies
-        contacts, gaps, feature_pts = [], [], []
+        contacts, gaps = [], []
         for i in range(len(bodies)):
             for j in range(i + 1, len(bodies)):
                 best = _analytic_distance(bodies[i], bodies[j], model)

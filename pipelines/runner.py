@@ -32,7 +32,7 @@ from .cache import StageCache
 from .outputs import check_output_directory, json_safe, output_directory
 from .scene import Scene
 from .stages import field as field_stage
-from .stages.loads import Load, compute_loads
+from .stages.loads import compute_loads
 from .stages.mechanics import dispersion as chain_dispersion_of
 from .stages.mechanics import mechanics_of
 from .structure import build_structure

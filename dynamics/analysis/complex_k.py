@@ -11,7 +11,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import fft as sfft
 from scipy.signal import get_window
 
 from ._input import AnalysisWarning, as_space_time

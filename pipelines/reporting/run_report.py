@@ -27,7 +27,7 @@ from dynamics.style import COMPONENT_TEXT
 
 from .analysis_tables import ANALYSIS_FIGURES, ANALYSIS_TITLES, field_unit, render_analysis, split_name
 from .page import (FILE_DESCRIPTIONS, Raw, Section, accuracy_table, details, fmt_error, fmt_quantity, fmt_value, image,
-                   nested_table, note, report_page, side_by_side, table)
+                   note, report_page, side_by_side, table)
 
 __all__ = ["write_run_report", "run_sections", "headline_cards", "accuracy_entries", "collect_warnings",
            "dispersion_from_summary", "FIGURE_DESCRIPTIONS"]

@@ -153,7 +153,7 @@ def problems_from_validation_error(root: type[BaseModel], exc: ValidationError) 
             dotted = f"{key}.{name}" if key else name
             allowed = allowed_keys(parent)
             hint = MOVED.get(dotted.split("[")[0] if "[" not in dotted else _strip_indices(dotted))
-            msg = f"unknown key" + (f"; {hint}" if hint else (f"; allowed in [{key or 'scene'}]: {', '.join(allowed)}"
+            msg = "unknown key" + (f"; {hint}" if hint else (f"; allowed in [{key or 'scene'}]: {', '.join(allowed)}"
                                                               if allowed else ""))
             item = (dotted, msg)
         else:

@@ -26,8 +26,6 @@ class TimeDomainRun:
 
 def simulation_options(sim) -> dict:
     """Keyword arguments of :func:`dynamics.timedomain.simulate` from the ``[simulate]`` section."""
-    from dynamics import timedomain as td
-
     drv = {}
     if sim.driver_K_g is not None:
         drv["K_g"] = sim.driver_K_g
